@@ -1,0 +1,53 @@
+"""The server's settings: one pydantic-settings class, read from ``GIVEWAY_*`` variables."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Everything the web app and its CLI commands may be configured with.
+
+    Each field is read from the environment variable ``GIVEWAY_<NAME>`` (e.g.
+    ``GIVEWAY_DATABASE_URL``); values passed to the constructor win.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="GIVEWAY_", extra="ignore")
+
+    data_dir: Path = Field(default=Path("data"), description="SQLite file, logs and artifacts")
+    database_url: str | None = Field(
+        default=None, description="any SQLAlchemy URL; default: SQLite in data_dir"
+    )
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    snapshot_hz: float = Field(default=25.0, gt=0, le=120, description="frames per second sent")
+    max_bot_speed: float = Field(default=50.0, ge=1, description="fastest bot speed-up allowed")
+    max_message_bytes: int = Field(default=4096, ge=64, description="largest WebSocket message")
+    public_url: str | None = Field(
+        default=None, description="base URL printed in participant links (default: host:port)"
+    )
+
+    @property
+    def resolved_database_url(self) -> str:
+        """``database_url`` or, when unset, an SQLite file inside ``data_dir``."""
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'giveway.sqlite3').resolve()}"
+
+    @property
+    def base_url(self) -> str:
+        """Where participants reach the app (used for printed links)."""
+        if self.public_url:
+            return self.public_url.rstrip("/")
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "::", "") else self.host
+        return f"http://{host}:{self.port}"
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings (a FastAPI dependency; tests override it)."""
+    return Settings()

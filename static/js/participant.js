@@ -1,0 +1,242 @@
+// The participant's page: consent -> instructions -> runs (practice first) -> completion
+// code. A run streams over the WebSocket described in docs/protocol.md.
+
+import { MarketRenderer, interpolate } from "./canvas.js";
+
+const token = decodeURIComponent(location.pathname.split("/").filter(Boolean).pop() || "");
+const apiUrl = `/api/participant/${encodeURIComponent(token)}`;
+const FATAL_CLOSE = new Set([4400, 4401, 4403, 4404, 4409, 4413]);
+const MAX_RECONNECTS = 20;
+
+const $ = (id) => document.getElementById(id);
+const screens = ["loading", "error", "consent", "instructions", "run", "between", "complete"];
+
+// Exposed for tests and for curious experimenters in the console.
+const page = {
+  state: null,
+  renderer: new MarketRenderer($("market")),
+  frames: [], // the last two {snapshot, at} received
+  pending: null, // {decision_index, shownAt, sent}
+  decisions: [], // {run_index, decision_index, move, reaction_time_ms} acknowledged
+  socket: null,
+  runEnded: false,
+};
+window.giveway = page;
+
+function show(name) {
+  for (const s of screens) $(`screen-${s}`).hidden = s !== name;
+}
+
+function fail(message) {
+  $("error-text").textContent = message;
+  show("error");
+}
+
+async function fetchState(url = apiUrl, options = {}) {
+  const response = await fetch(url, { headers: { Accept: "application/json" }, ...options });
+  const body = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const detail = body.detail || {};
+    throw new Error(detail.message || `The server answered ${response.status}.`);
+  }
+  page.state = body;
+  updateProgress(body);
+  return body;
+}
+
+function updateProgress(state) {
+  const { done, total } = state.progress;
+  $("progress").hidden = total === 0;
+  $("progress-fill").style.width = `${total ? (100 * done) / total : 0}%`;
+  $("progress-fill").parentElement.setAttribute("aria-valuenow", String(total ? done / total : 0));
+  $("progress-label").textContent = `${done} of ${total} runs done`;
+}
+
+function runTitle(run, state) {
+  if (run.practice) return "Practice run (not counted)";
+  const studyRuns = state.runs.filter((r) => !r.practice);
+  const position = studyRuns.findIndex((r) => r.index === run.index) + 1;
+  return `Run ${position} of ${studyRuns.length}`;
+}
+
+/** Picks the screen for the participant's state; `afterRun` after a run_end. */
+function route(state, afterRun = false) {
+  if (state.completed) {
+    $("completion-code").textContent = state.completion_code || "";
+    show("complete");
+    return;
+  }
+  if (!state.consent_given) {
+    $("consent-text").textContent = state.study.consent_text || "";
+    show("consent");
+    return;
+  }
+  const run = state.current_run;
+  if (!afterRun) {
+    $("study-instructions").textContent = state.study.instructions || "";
+    const resume = run.status === "running";
+    $("start-button").textContent = `${resume ? "Resume" : "Start"}: ${runTitle(run, state)}`;
+    show("instructions");
+    return;
+  }
+  $("next-button").textContent = `Start: ${runTitle(run, state)}`;
+  show("between");
+}
+
+function startRun() {
+  const run = page.state.current_run;
+  $("run-title").textContent = runTitle(run, page.state);
+  $("run-status").textContent = "Connecting…";
+  page.frames = [];
+  page.runEnded = false;
+  hidePrompt();
+  show("run");
+  connect(run, 0);
+}
+
+function connect(run, attempt) {
+  const scheme = location.protocol === "https:" ? "wss:" : "ws:";
+  const socket = new WebSocket(`${scheme}//${location.host}/ws/run/${encodeURIComponent(token)}`);
+  page.socket = socket;
+  socket.onopen = () => {
+    attempt = 0;
+    $("run-status").textContent = "";
+  };
+  socket.onmessage = (event) => onMessage(run, JSON.parse(event.data));
+  socket.onclose = (event) => {
+    if (page.socket !== socket || page.runEnded) return;
+    if (FATAL_CLOSE.has(event.code)) {
+      $("run-status").textContent = event.reason || `The connection was closed (${event.code}).`;
+      return;
+    }
+    if (attempt >= MAX_RECONNECTS) {
+      $("run-status").textContent = "The connection is lost. Reload the page to continue.";
+      return;
+    }
+    $("run-status").textContent = "Connection lost, reconnecting…";
+    setTimeout(() => connect(run, attempt + 1), Math.min(5000, 500 * (attempt + 1)));
+  };
+}
+
+function onMessage(run, message) {
+  switch (message.type) {
+    case "map":
+      page.renderer.setMap(message);
+      break;
+    case "frame":
+      page.frames = [page.frames[page.frames.length - 1], { snapshot: message, at: performance.now() }]
+        .filter(Boolean);
+      break;
+    case "decision_request":
+      showPrompt(message);
+      break;
+    case "ack":
+      if (page.pending && page.pending.decision_index === message.decision_index) {
+        page.decisions.push({ run_index: run.index, ...page.pending.record });
+        hidePrompt();
+      }
+      break;
+    case "error":
+      $("run-status").textContent = message.message;
+      if (page.pending) setChoicesEnabled(true);
+      if (page.pending && message.code !== "invalid_move") page.pending.sent = false;
+      break;
+    case "run_end":
+      page.runEnded = true;
+      hidePrompt();
+      finishRun(message);
+      break;
+    default:
+      break;
+  }
+}
+
+async function finishRun(message) {
+  const metrics = message.metrics || {};
+  const state = await fetchState();
+  $("between-title").textContent = "Run complete";
+  const conflicts = metrics.conflicts ?? 0;
+  const seconds = metrics.mission_time_s !== undefined ? metrics.mission_time_s.toFixed(0) : "?";
+  $("between-text").textContent =
+    `The robot's crossing took ${seconds} s with ${conflicts} encounters.`;
+  route(state, true);
+}
+
+function showPrompt(request) {
+  const prompt = $("prompt");
+  prompt.hidden = false;
+  setChoicesEnabled(true);
+  page.pending = { decision_index: request.decision_index, shownAt: null, sent: false };
+  const pending = page.pending;
+  // The reaction time starts when the prompt is on screen: the frame after it was laid out.
+  requestAnimationFrame(() => {
+    pending.shownAt = performance.now();
+  });
+}
+
+function hidePrompt() {
+  $("prompt").hidden = true;
+  page.pending = null;
+}
+
+function setChoicesEnabled(enabled) {
+  $("choice-c").disabled = !enabled;
+  $("choice-d").disabled = !enabled;
+}
+
+function decide(move) {
+  const pending = page.pending;
+  if (!pending || pending.sent || pending.shownAt === null) return;
+  const reaction = Math.round(performance.now() - pending.shownAt);
+  pending.sent = true;
+  pending.record = { decision_index: pending.decision_index, move, reaction_time_ms: reaction };
+  setChoicesEnabled(false);
+  page.socket.send(JSON.stringify({ type: "decision", ...pending.record }));
+}
+
+function render() {
+  const [a, b] = page.frames;
+  if (b) {
+    const span = Math.max(1, b.at - a.at);
+    const alpha = page.pending ? 1 : (performance.now() - b.at) / span;
+    page.renderer.draw(interpolate(a.snapshot, b.snapshot, alpha));
+  } else if (a) {
+    page.renderer.draw(a.snapshot);
+  }
+  requestAnimationFrame(render);
+}
+
+document.addEventListener("keydown", (event) => {
+  if (event.repeat || event.ctrlKey || event.metaKey || event.altKey) return;
+  const key = event.key.toLowerCase();
+  if (key === "c" || key === "d") {
+    event.preventDefault();
+    decide(key.toUpperCase());
+  }
+});
+for (const id of ["choice-c", "choice-d"]) {
+  $(id).addEventListener("click", (event) => decide(event.currentTarget.dataset.move));
+}
+$("consent-check").addEventListener("change", (event) => {
+  $("consent-button").disabled = !event.target.checked;
+});
+$("consent-button").addEventListener("click", async () => {
+  try {
+    route(await fetchState(`${apiUrl}/consent`, { method: "POST" }));
+  } catch (error) {
+    fail(error.message);
+  }
+});
+$("start-button").addEventListener("click", startRun);
+$("next-button").addEventListener("click", startRun);
+
+async function main() {
+  try {
+    route(await fetchState());
+  } catch (error) {
+    fail(error.message);
+  }
+  requestAnimationFrame(render);
+}
+
+main();
