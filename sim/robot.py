@@ -1,0 +1,87 @@
+"""The robot's navigation: D* Lite on the static grid with extra cost near pedestrians."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.config import RobotConfig
+from sim.dstar_lite import DStarLite
+from sim.grid import OccupancyGrid
+
+Array = NDArray[np.float64]
+
+
+class RobotNavigator:
+    """Keeps a D* Lite plan to the goal and repairs it as the crowd moves."""
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        start: tuple[float, float],
+        goal: tuple[float, float],
+        config: RobotConfig,
+    ) -> None:
+        self.grid = grid
+        self.config = config
+        self.goal = np.array(goal, dtype=float)
+        start_cell = grid.nearest_free(*grid.cell_of(*start))
+        goal_cell = grid.nearest_free(*grid.cell_of(*goal))
+        self.planner = DStarLite(grid, start_cell, goal_cell)
+        self.planner.compute_shortest_path()
+        self.path = self._polyline(np.array(start, dtype=float))
+        cx = (np.arange(grid.nx) + 0.5) * grid.resolution
+        cy = (np.arange(grid.ny) + 0.5) * grid.resolution
+        self._cx, self._cy = np.meshgrid(cx, cy, indexing="ij")
+
+    def crowd_costs(self, ped_pos: Array) -> Array:
+        """Extra traversal cost of every cell: ``crowd_cell_cost`` near any pedestrian."""
+        costs = np.zeros(self.grid.shape)
+        r = self.config.crowd_cell_radius
+        res = self.grid.resolution
+        reach = int(math.ceil(r / res))
+        for x, y in ped_pos:
+            i0, j0 = int(x / res), int(y / res)
+            i_lo, i_hi = max(i0 - reach, 0), min(i0 + reach + 1, self.grid.nx)
+            j_lo, j_hi = max(j0 - reach, 0), min(j0 + reach + 1, self.grid.ny)
+            if i_lo >= i_hi or j_lo >= j_hi:
+                continue
+            dx = self._cx[i_lo:i_hi, j_lo:j_hi] - x
+            dy = self._cy[i_lo:i_hi, j_lo:j_hi] - y
+            window = costs[i_lo:i_hi, j_lo:j_hi]
+            window[dx * dx + dy * dy <= r * r] = self.config.crowd_cell_cost
+        return costs
+
+    def replan(self, robot_pos: Array, ped_pos: Array) -> None:
+        """Move the start to the robot, update the cells the crowd changed, repair the plan."""
+        cell = self.grid.cell_of(float(robot_pos[0]), float(robot_pos[1]))
+        cell = self.grid.nearest_free(*cell)
+        self.planner.move_start(cell)
+        self.planner.update_costs(self.crowd_costs(ped_pos))
+        self.planner.compute_shortest_path()
+        self.path = self._polyline(robot_pos)
+
+    def _polyline(self, robot_pos: Array) -> Array:
+        cells = self.planner.path()
+        if not cells:
+            return np.array([robot_pos, robot_pos])
+        pts = [self.grid.centre(i, j) for i, j in cells[1:]]
+        points = np.array([robot_pos, *pts, self.goal]) if pts else np.array([robot_pos, self.goal])
+        return points
+
+    def carrot(self, robot_pos: Array) -> Array:
+        """The point ``lookahead`` metres ahead along the plan (the path starts at the robot)."""
+        path = self.path
+        path = np.vstack([robot_pos, path[1:]])
+        seg = np.diff(path, axis=0)
+        lengths = np.hypot(seg[:, 0], seg[:, 1])
+        cum = np.cumsum(lengths)
+        k = int(np.searchsorted(cum, self.config.lookahead))
+        if k >= len(seg):
+            return path[-1]
+        before = cum[k] - lengths[k]
+        frac = (self.config.lookahead - before) / max(lengths[k], 1e-9)
+        point: Array = path[k] + seg[k] * frac
+        return point
