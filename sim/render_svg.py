@@ -396,29 +396,23 @@ def _shop_label(
     steps = max(1, int((hi - lo) / 0.05))
     for k in range(steps + 1):
         y = lo + (hi - lo) * k / steps
-        for font in (LABEL_FONT_M,):
-            half = 0.5 * font
-            if y - half < lo - 1e-9 or y + half > hi + 1e-9:
+        half = 0.5 * LABEL_FONT_M
+        if y - half < lo - 1e-9 or y + half > hi + 1e-9:
+            continue
+        for a, b in _chords(poly, y):
+            # the text box must fit at its top and bottom edge too
+            top = _span_around(_chords(poly, y + half), a, b)
+            bottom = _span_around(_chords(poly, y - half), a, b)
+            left = max(a, top[0], bottom[0])
+            right = min(b, top[1], bottom[1])
+            if right <= left:
                 continue
-            spans = []
-            for a, b in _chords(poly, y):
-                # the text box must fit at its top and bottom edge too
-                top = _span_around(_chords(poly, y + half), a, b)
-                bottom = _span_around(_chords(poly, y - half), a, b)
-                left = max(a, top[0], bottom[0])
-                right = min(b, top[1], bottom[1])
-                if right > left:
-                    spans.append((left, right))
-            for left, right in spans:
-                width = 0.9 * (right - left)
-                fitted = min(font, width / (_CHAR_EM * max(1, len(name))))
-                if fitted < 0.2:
-                    continue
-                x = min(
-                    max(want_x, left + 0.5 * _CHAR_EM * fitted * len(name) / 0.9),
-                    right - 0.5 * _CHAR_EM * fitted * len(name) / 0.9,
-                )
-                candidates.append((-round(fitted, 2), abs(y - want_y) + abs(x - want_x), x, y))
+            fitted = min(LABEL_FONT_M, 0.9 * (right - left) / (_CHAR_EM * max(1, len(name))))
+            if fitted < 0.2:
+                continue
+            half_text = 0.5 * _CHAR_EM * fitted * len(name)
+            x = min(max(want_x, left + half_text), right - half_text)
+            candidates.append((-round(fitted, 2), abs(y - want_y) + abs(x - want_x), x, y))
     if not candidates:
         cx, cy = _polygon_centroid(poly)
         return (cx, cy, 0.2)
@@ -725,8 +719,9 @@ def _caption_lines(snapshot: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def _legend(canvas: _Canvas, x0: float, y0: float) -> None:
-    """Legend swatches in screen coordinates (m, y down) starting at (x0, y0)."""
+def _legend(canvas: _Canvas, x0: float, y0: float, max_width: float) -> float:
+    """Legend swatches in screen coordinates (m, y down) from (x0, y0), wrapped to
+    ``max_width``; returns the y of its last row."""
     items: list[tuple[str, str]] = [
         ("pedestrian", _el("circle", {"cx": 0.25, "cy": 0.0, "r": 0.22, "fill": PED})),
         ("robot", _el("rect", {"x": 0.0, "y": -0.15, "width": 0.55, "height": 0.3, "fill": ROBOT})),
@@ -815,15 +810,18 @@ def _legend(canvas: _Canvas, x0: float, y0: float) -> None:
             ),
         ),
     ]
-    x = x0
+    x, y = x0, y0
     for label, swatch in items:
-        canvas.add(f'<g transform="translate({_f(x)} {_f(y0)})">{swatch}</g>')
+        item_width = 0.75 + 0.27 * len(label)
+        if x > x0 and x + item_width > x0 + max_width:
+            x, y = x0, y + 0.7
+        canvas.add(f'<g transform="translate({_f(x)} {_f(y)})">{swatch}</g>')
         canvas.add(
             _el(
                 "text",
                 {
                     "x": x + 0.75,
-                    "y": y0,
+                    "y": y,
                     "font-size": 0.45,
                     "dominant-baseline": "central",
                     "fill": "#333",
@@ -832,7 +830,8 @@ def _legend(canvas: _Canvas, x0: float, y0: float) -> None:
                 escape(label),
             )
         )
-        x += 0.75 + 0.27 * len(label) + 0.6
+        x += item_width + 0.6
+    return y
 
 
 # --------------------------------------------------------------------------- documents
@@ -848,9 +847,31 @@ def _document(
 ) -> str:
     w = _num(geometry.get("width"), 40.0)
     h = _num(geometry.get("height"), 30.0)
-    caption_h = 0.9 + 0.6 * len(caption) + (0.9 if legend else 0.0) if caption or legend else 0.0
-    view_w = w + 2 * MARGIN_M
-    view_h = h + 2 * MARGIN_M + caption_h + 0.9
+    # caption band (screen coordinates, m): lines of text, then the legend
+    chars = max([len(title)] + [len(line) for line in caption])
+    content_w = max(w, 0.3 * chars)
+    canvas = _Canvas(w, h)
+    y = h + MARGIN_M + 0.4
+    for line in caption:
+        canvas.add(
+            _el(
+                "text",
+                {
+                    "class": "caption",
+                    "x": 0.0,
+                    "y": y,
+                    "font-size": 0.5,
+                    "fill": "#222",
+                    "font-family": FONT,
+                },
+                escape(line),
+            )
+        )
+        y += 0.6
+    if legend:
+        y = _legend(canvas, 0.0, y + 0.2, content_w) + 0.6
+    view_w = content_w + 2 * MARGIN_M
+    view_h = y + MARGIN_M + 0.9
     head = (
         '<?xml version="1.0" encoding="UTF-8"?>\n'
         f'<svg xmlns="http://www.w3.org/2000/svg" version="1.1" '
@@ -885,26 +906,6 @@ def _document(
         ),
         body,
     ]
-    canvas = _Canvas(w, h)
-    y = h + MARGIN_M + 0.4
-    for line in caption:
-        canvas.add(
-            _el(
-                "text",
-                {
-                    "class": "caption",
-                    "x": 0.0,
-                    "y": y,
-                    "font-size": 0.5,
-                    "fill": "#222",
-                    "font-family": FONT,
-                },
-                escape(line),
-            )
-        )
-        y += 0.6
-    if legend:
-        _legend(canvas, 0.0, y + 0.2)
     parts.extend(canvas.parts)
     parts.append("</svg>\n")
     return "\n".join(parts)
