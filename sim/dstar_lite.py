@@ -95,20 +95,22 @@ class DStarLite:
         :meth:`compute_shortest_path` afterwards (``path``/``path_cost`` do it if needed).
         Statically blocked cells stay impassable whatever their cost.
         """
+        todo = [(self.grid.flat(cell), float(cost)) for cell, cost in changes.items()]
+        if any(not c >= 0.0 for _, c in todo):  # validated before anything changes
+            raise ValueError("cell costs must be >= 0 (inf = impassable), not NaN")
         g, rhs, mult, nbrs, goal = self._g, self._rhs, self._mult, self._nbrs, self._goal
-        for cell, cost in changes.items():
-            c = float(cost)
-            if not c >= 0.0:
-                raise ValueError(f"cell cost must be >= 0 (inf = impassable), got {cost!r}")
-            v = self.grid.flat(cell)
-            self._costs[cell] = c
+        costs, blocked = self._costs.reshape(-1), self.grid.blocked.reshape(-1)
+        for v, c in todo:
+            costs[v] = c
             old = mult[v]
-            new = INF if self.grid.blocked[cell] else 1.0 + c
+            new = INF if blocked[v] else 1.0 + c
             if new == old:
                 continue
             mult[v] = new
             self._dirty = True
             gv = g[v]
+            if gv == INF:  # c + g(v) is inf before and after: no rhs can change
+                continue
             for u, ln in nbrs[v]:  # the edge u -> v changed from ln * old to ln * new
                 if u != goal:
                     c_old, c_new = ln * old, ln * new

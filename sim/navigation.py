@@ -119,7 +119,7 @@ def descent_direction(field: np.ndarray, grid: OccupancyGrid, x: float, y: float
     target = _steepest(flat, grid, _steepest(flat, grid, i * grid.ny + j))
     cx, cy = grid.centre(*divmod(target, grid.ny))
     dx, dy = cx - x, cy - y
-    norm = math.hypot(dx, dy)
+    norm = math.sqrt(dx * dx + dy * dy)  # not hypot: bit-equal to descent_directions
     if norm < 1e-9 or not flat[target] < INF:
         return (0.0, 0.0)
     return (dx / norm, dy / norm)
@@ -168,7 +168,7 @@ def descent_directions(
     target = _steepest_many(stack, grid, idx, _steepest_many(stack, grid, idx, ci * grid.ny + cj))
     ti, tj = np.divmod(target, grid.ny)
     delta = np.stack([(ti + 0.5) * res - pos[:, 0], (tj + 0.5) * res - pos[:, 1]], axis=1)
-    norm = np.hypot(delta[:, 0], delta[:, 1])
+    norm = np.sqrt(delta[:, 0] * delta[:, 0] + delta[:, 1] * delta[:, 1])
     ok = (norm >= 1e-9) & (stack[idx, target] < INF)
     out = np.zeros_like(delta)
     out[ok] = delta[ok] / norm[ok, None]
