@@ -1,0 +1,71 @@
+"""The FastAPI application: ``create_app(settings)`` builds it, its lifespan migrates."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+import anyio.to_thread
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from server.live_runs import LiveRunRegistry
+from server.routes import pages, participant, run_socket
+from server.settings import Settings, get_settings
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The app for ``settings`` (default: from the environment).
+
+    Starting it (the lifespan) runs the database migrations, then opens the engine the
+    routes use through ``server.deps``.
+    """
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        from study import db
+
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        url = settings.resolved_database_url
+        await anyio.to_thread.run_sync(db.upgrade, url)
+        engine = db.make_engine(url)
+        app.state.session_factory = db.make_session_factory(engine)
+        app.state.registry = LiveRunRegistry(_run_opener(app))
+        # The first World of a process builds the market's grids and distance fields
+        # (seconds); do it now, in the background, rather than in a participant's face.
+        threading.Thread(target=_warm_up, name="giveway-warm-up", daemon=True).start()
+        try:
+            yield
+        finally:
+            engine.dispose()
+
+    app = FastAPI(
+        title="giveway", lifespan=lifespan, docs_url="/api/docs", openapi_url="/api/openapi.json"
+    )
+    app.state.settings = settings
+    app.dependency_overrides[get_settings] = lambda: settings
+    app.include_router(pages.router)
+    app.include_router(participant.router)
+    app.include_router(run_socket.router)
+    app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    return app
+
+
+def _warm_up() -> None:
+    from sim import World, scenario_config
+
+    World(scenario_config("a")).reset(seed=0)
+
+
+def _run_opener(app: FastAPI):  # type: ignore[no-untyped-def]
+    from study.runs import LiveRun
+
+    def open_run(run_id: int) -> LiveRun:
+        return LiveRun.open(app.state.session_factory, run_id)
+
+    return open_run

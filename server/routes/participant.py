@@ -1,0 +1,56 @@
+"""The participant's REST API: their state (consent, runs, progress, code) and consent."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter
+from sqlalchemy.orm import Session
+
+import study
+from server.deps import ParticipantDep, SessionDep
+from study.models import Participant, Run
+
+router = APIRouter(prefix="/api/participant", tags=["participant"])
+
+
+def run_summary(run: Run) -> dict[str, Any]:
+    return {
+        "index": run.position,
+        "scenario": run.scenario,
+        "practice": run.is_practice,
+        "status": run.status,
+    }
+
+
+def participant_state(session: Session, participant: Participant) -> dict[str, Any]:
+    """What the page needs to pick its screen (docs/protocol.md, "State")."""
+    runs = study.participant_runs(session, participant=participant)
+    current = study.current_run(session, participant=participant)
+    done, total = study.progress(session, participant=participant)
+    record = participant.study
+    return {
+        "study": {
+            "id": record.id,
+            "name": record.name,
+            "instructions": record.instructions,
+            "consent_text": record.consent_text,
+        },
+        "consent_given": participant.consented_at is not None,
+        "runs": [run_summary(run) for run in runs],
+        "progress": {"done": done, "total": total},
+        "current_run": None if current is None else run_summary(current),
+        "completed": current is None,
+        "completion_code": participant.completion_code if current is None else None,
+    }
+
+
+@router.get("/{token}")
+def get_state(participant: ParticipantDep, session: SessionDep) -> dict[str, Any]:
+    return participant_state(session, participant)
+
+
+@router.post("/{token}/consent")
+def give_consent(participant: ParticipantDep, session: SessionDep) -> dict[str, Any]:
+    participant = study.record_consent(session, participant_id=participant.id)
+    return participant_state(session, participant)
