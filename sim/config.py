@@ -42,7 +42,7 @@ class GameConfig:
     tau: float = 1.0  # s a game lasts
     samples: int = 10  # look-ahead samples per game
     max_opponents: int = 3  # n - 1 at most; 2^(n-1) roll-outs per robot move
-    max_games: int = 12  # a conflict still unresolved after this many games is closed
+    max_games: int = 8  # the paper saw 2–8 games; a conflict unresolved after 8 is closed
     nd_radius: float = 3.0  # m, the d of Nd
     detection_interval: float = 0.1  # s between conflict checks
     detection_radius: float = 5.0  # m, pedestrians farther from the robot are never opponents

@@ -31,7 +31,8 @@ class Crowd:
     target: NDArray[np.int64]  # index into the world's stacked distance fields
     dwell_until: Array
     visits_left: NDArray[np.int64]
-    yield_until: Array  # s; a pedestrian who played C stands still until then
+    yield_until: Array  # s; a pedestrian who played C gives way until then
+    aside: Array  # (N, 2) velocity while giving way to the robot (zero: stand still)
     heading: Array
     intent: Array  # (N, 2) velocity it would have if it walked on (its D move)
     strategy: NDArray[np.int64]  # index into STRATEGIES
@@ -69,6 +70,7 @@ def new_crowd(rng: np.random.Generator, config: CrowdConfig, n_shops: int) -> Cr
         dwell_until=np.zeros(n),
         visits_left=rng.integers(1, config.shops_per_visit_max + 1, n).astype(np.int64),
         yield_until=np.zeros(n),
+        aside=np.zeros((n, 2)),
         heading=rng.uniform(-np.pi, np.pi, n),
         intent=np.zeros((n, 2)),
         strategy=draw_strategies(rng, config, n),
@@ -92,6 +94,7 @@ def respawn(
     crowd.target[k] = rng.integers(0, n_shops)
     crowd.visits_left[k] = rng.integers(1, config.shops_per_visit_max + 1)
     crowd.yield_until[k] = 0.0
+    crowd.aside[k] = 0.0
     crowd.strategy[k] = draw_strategies(rng, config, 1)[0]
     crowd.status[k] = rng.uniform(0.0, 1.0)
     crowd.assertiveness[k] = rng.uniform(0.0, 0.3)

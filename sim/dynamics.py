@@ -28,11 +28,11 @@ def initial_positions(world: World) -> Array:
     chosen: list[Array] = []
     min_gap = 2 * world.config.crowd.radius + 0.15
     for k in world.rng.permutation(len(centres)):
+        if len(chosen) == world.config.crowd.size:
+            break
         p = centres[k]
         if all(math.hypot(*(p - q)) > min_gap for q in chosen):
             chosen.append(p)
-        if len(chosen) == world.config.crowd.size:
-            break
     return np.array(chosen).reshape(-1, 2)
 
 
@@ -117,8 +117,9 @@ def crowd_velocities(world: World) -> Array:
     new_vel = vel + (target - vel) * min(1.0, world.config.dt / cfg.relaxation_time)
     speed = np.hypot(new_vel[:, 0], new_vel[:, 1])
     new_vel *= np.minimum(1.0, cfg.speed_max / np.maximum(speed, 1e-9))[:, None]
-    standing = (crowd.yield_until > world.time) | (~walking & (speed < 0.2))
-    new_vel[standing] = 0.0
+    yielding = crowd.yield_until > world.time
+    new_vel[yielding | (~walking & (speed < 0.2))] = 0.0
+    new_vel[yielding] = crowd.aside[yielding]
     result: Array = new_vel
     return result
 

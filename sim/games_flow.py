@@ -21,7 +21,9 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 SCENE_RADIUS = 8.0  # m: pedestrians farther from the robot do not enter a look-ahead
-PEDESTRIAN_MISSION_WEIGHT = 1.0  # cost per s of a pedestrian's (non-urgent) delay
+AHEAD_HALF_ANGLE_DEG = 100.0  # opponents are within this angle of the robot's heading
+PEDESTRIAN_MISSION_WEIGHT = 1.0
+STEP_ASIDE_SPEED = 0.5  # m/s of a pedestrian giving way to the robot  # cost per s of a pedestrian's (non-urgent) delay
 
 
 def check_games(world: World) -> DecisionRequest | None:
@@ -70,8 +72,12 @@ def conflict_candidates(world: World, exclude: tuple[int, ...]) -> list[int]:
     """Ids of pedestrians whose pair (D, D) game with the robot has a social cost, largest first."""
     scene, near = scene_of(world)
     cfg = world.config
-    dist = np.hypot(*(scene.ped_pos - scene.robot_pos).T)
-    local = np.nonzero(dist < cfg.game.detection_radius)[0]
+    disp = scene.ped_pos - scene.robot_pos
+    dist = np.hypot(disp[:, 0], disp[:, 1])
+    along = disp[:, 0] * np.cos(scene.robot_heading) + disp[:, 1] * np.sin(scene.robot_heading)
+    # Only those ahead of the robot: stopping cannot give way to someone behind it.
+    ahead = along >= np.cos(np.radians(AHEAD_HALF_ANGLE_DEG)) * dist
+    local = np.nonzero((dist < cfg.game.detection_radius) & ahead)[0]
     values = pair_dd_social(scene, local, cfg.zones, cfg.game.tau, cfg.game.samples)
     order = np.argsort(-values, kind="stable")
     ids = [int(world.crowd.ids[near[local[k]]]) for k in order if values[k] > 0]
@@ -186,6 +192,16 @@ def apply_decision(world: World, move: Move) -> None:
         counts[pid] = counts.get(pid, 0) + 1
         k = index_of[pid]
         world.crowd.yield_until[k] = world.game_ends_at if their_move == "C" else 0.0
+        world.crowd.aside[k] = step_aside(world, k) if their_move == "C" else 0.0
+
+
+def step_aside(world: World, k: int) -> Array:
+    """A yielding pedestrian steps sideways, away from the robot's line of travel."""
+    heading = np.array([np.cos(world.robot_heading), np.sin(world.robot_heading)])
+    normal = np.array([-heading[1], heading[0]])
+    side = float(np.dot(world.ped_pos[k] - world.robot_pos, normal))
+    aside: Array = normal * (STEP_ASIDE_SPEED if side >= 0 else -STEP_ASIDE_SPEED)
+    return aside
 
 
 def track_social_cost(world: World) -> None:
@@ -235,3 +251,4 @@ def play_crowd_games(world: World) -> None:
         cfg,
     )
     crowd.yield_until[players[yields]] = world.time + tau
+    crowd.aside[players[yields]] = 0.0
