@@ -1,0 +1,99 @@
+"""The decision dataset as a stream of rows (constant memory), and its CSV form.
+
+One row per decision: the 13 features, the label, then the context columns of
+``sim.features.CONTEXT_COLUMNS`` and the operator's name.  Rows come in (run, decision)
+order, read in keyset-paginated batches.  Practice runs are left out unless asked for.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Any, TextIO
+
+from sqlalchemy import and_, or_, select
+from sqlalchemy.orm import Session
+
+from sim.features import CONTEXT_COLUMNS, FEATURE_NAMES
+from study.models import Decision, Run
+
+EXPORT_COLUMNS: tuple[str, ...] = FEATURE_NAMES + ("label",) + CONTEXT_COLUMNS + ("operator",)
+
+_SELECTED = (
+    *(getattr(Decision, name) for name in FEATURE_NAMES),
+    Decision.label,
+    Run.study_id.label("study"),
+    Run.participant_id.label("participant"),
+    Decision.run_id.label("run"),
+    Run.scenario,
+    Run.seed,
+    Decision.conflict_index,
+    Decision.game_index,
+    Decision.sim_time,
+    Decision.n_opponents,
+    Decision.decided_by,
+    Decision.reaction_time_ms,
+    Decision.operator,
+    Decision.decision_index,  # the keyset cursor, not exported
+)
+
+
+def decision_rows(
+    session: Session,
+    *,
+    study_id: int | None = None,
+    scenario: str | None = None,
+    participant_id: int | None = None,
+    decided_by: str | None = None,
+    include_practice: bool = False,
+    batch: int = 5000,
+) -> Iterator[dict[str, Any]]:
+    """Yield one dict per stored decision matching the filters, keys ``EXPORT_COLUMNS``."""
+    if batch < 1:
+        raise ValueError(f"batch must be >= 1, got {batch}")
+    query = select(*_SELECTED).join(Run, Run.id == Decision.run_id)
+    if study_id is not None:
+        query = query.where(Run.study_id == study_id)
+    if scenario is not None:
+        query = query.where(Run.scenario == scenario)
+    if participant_id is not None:
+        query = query.where(Run.participant_id == participant_id)
+    if decided_by is not None:
+        query = query.where(Decision.decided_by == decided_by)
+    if not include_practice:
+        query = query.where(Run.is_practice.is_(False))
+    query = query.order_by(Decision.run_id, Decision.decision_index).limit(batch)
+    cursor: tuple[int, int] | None = None
+    while True:
+        page = query
+        if cursor is not None:
+            run_id, index = cursor
+            page = query.where(
+                or_(
+                    Decision.run_id > run_id,
+                    and_(Decision.run_id == run_id, Decision.decision_index > index),
+                )
+            )
+        rows = session.execute(page).mappings().all()
+        for row in rows:
+            yield {column: row[column] for column in EXPORT_COLUMNS}
+        if len(rows) < batch:
+            return
+        cursor = (rows[-1]["run"], rows[-1]["decision_index"])
+
+
+def write_csv(
+    rows: Iterable[dict[str, Any]], file: TextIO, columns: Sequence[str] = EXPORT_COLUMNS
+) -> int:
+    """Write ``rows`` as CSV with a header line; returns the number of rows written.
+
+    Floats are written with ``repr`` precision, so they read back bit for bit; missing
+    values (a bot's reaction time) are empty cells.
+    """
+    writer = csv.DictWriter(file, fieldnames=list(columns), extrasaction="ignore")
+    writer.writeheader()
+    count = 0
+    for row in rows:
+        writer.writerow(row)
+        count += 1
+    return count

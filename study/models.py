@@ -1,0 +1,219 @@
+"""The study's tables as SQLAlchemy 2 typed ORM classes.
+
+Tables are created only by the Alembic migrations (``migrations/versions``); a test checks
+that the migrated schema equals this metadata.  Users, jobs and models come later.
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    TypeDecorator,
+    UniqueConstraint,
+)
+from sqlalchemy.engine import Dialect
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+from sim.features import FEATURE_NAMES
+
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+STUDY_STATUSES = ("open", "closed")
+RUN_STATUSES = ("pending", "running", "finished", "aborted")
+RUN_DONE_STATUSES = ("finished", "aborted")
+DECIDED_BY = ("human", "model", "bot")
+LABELS = ("C", "D")
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """A timezone-aware UTC datetime on every backend (SQLite drops the zone otherwise)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is not None and value.tzinfo is None:
+            raise ValueError("naive datetime; use datetime.now(UTC)")
+        if value is not None and dialect.name == "sqlite":
+            return value.astimezone(UTC).replace(tzinfo=None)
+        return value
+
+    def process_result_value(self, value: datetime | None, dialect: Dialect) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            return value.replace(tzinfo=UTC)
+        return value.astimezone(UTC)
+
+
+def _one_of(column: str, values: tuple[str, ...]) -> str:
+    return f"{column} IN ({', '.join(repr(v) for v in values)})"
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+    type_annotation_map = {datetime: UTCDateTime(), dict[str, Any]: JSON, list[Any]: JSON}
+
+
+class Study(Base):
+    """A study: the order of scenarios, how many runs each, and the texts shown."""
+
+    __tablename__ = "studies"
+    __table_args__ = (
+        CheckConstraint(_one_of("status", STUDY_STATUSES), name="status"),
+        CheckConstraint("runs_per_scenario >= 1", name="runs_per_scenario"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    scenario_order: Mapped[list[Any]] = mapped_column()  # e.g. ["a", "b", "d"]
+    runs_per_scenario: Mapped[int] = mapped_column(Integer)
+    practice: Mapped[bool] = mapped_column()
+    practice_scenario: Mapped[str | None] = mapped_column(String(64))  # None: the first one
+    instructions: Mapped[str] = mapped_column(Text, default="")
+    consent_text: Mapped[str] = mapped_column(Text, default="")
+    # scenario_config overrides: {"*": {...all scenarios...}, "b": {...only b...}}
+    crowd_overrides: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    status: Mapped[str] = mapped_column(String(16), default="open")
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    participants: Mapped[list[Participant]] = relationship(
+        back_populates="study", order_by="Participant.id", passive_deletes=True
+    )
+
+
+class Participant(Base):
+    """One person (or bot) taking a study through a link; only the token's hash is kept."""
+
+    __tablename__ = "participants"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"), index=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 hex
+    external_label: Mapped[str | None] = mapped_column(String(200))  # e.g. a panel ID
+    completion_code: Mapped[str | None] = mapped_column(String(32))  # set after the last run
+    consented_at: Mapped[datetime | None] = mapped_column()
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    last_seen_at: Mapped[datetime | None] = mapped_column()
+
+    study: Mapped[Study] = relationship(back_populates="participants")
+    runs: Mapped[list[Run]] = relationship(
+        back_populates="participant", order_by="Run.position", passive_deletes=True
+    )
+
+
+class Run(Base):
+    """One crossing of the market: replayable from (scenario, overrides, seed, decisions)."""
+
+    __tablename__ = "runs"
+    __table_args__ = (
+        UniqueConstraint("participant_id", "position"),
+        CheckConstraint(_one_of("status", RUN_STATUSES), name="status"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"), index=True)
+    position: Mapped[int] = mapped_column(Integer)  # 0-based; 0 is the practice run if any
+    scenario: Mapped[str] = mapped_column(String(64))
+    # The overrides the world was built with, frozen here so replay never depends on edits
+    # to the study.
+    config_overrides: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    seed: Mapped[int] = mapped_column(Integer)
+    is_practice: Mapped[bool] = mapped_column()
+    status: Mapped[str] = mapped_column(String(16), default="pending")
+    outcome: Mapped[str | None] = mapped_column(String(64))
+    metrics: Mapped[dict[str, Any] | None] = mapped_column()
+    started_at: Mapped[datetime | None] = mapped_column()
+    finished_at: Mapped[datetime | None] = mapped_column()
+
+    participant: Mapped[Participant] = relationship(back_populates="runs")
+    decisions: Mapped[list[Decision]] = relationship(
+        back_populates="run", order_by="Decision.decision_index", passive_deletes=True
+    )
+
+
+class MicroConflict(Base):
+    """A micro-conflict of a run: a series of games against the same opponent(s)."""
+
+    __tablename__ = "micro_conflicts"
+    __table_args__ = (UniqueConstraint("run_id", "conflict_index"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    conflict_index: Mapped[int] = mapped_column(Integer)
+    started_at_sim: Mapped[float] = mapped_column(Float)  # s since reset, at its first game
+    n_games: Mapped[int] = mapped_column(Integer)  # games decided so far
+
+
+class Decision(Base):
+    """The robot's move in one game, with the 13 features (DESIGN §2.6) and its context."""
+
+    __tablename__ = "decisions"
+    __table_args__ = (
+        UniqueConstraint("run_id", "decision_index"),
+        CheckConstraint(_one_of("label", LABELS), name="label"),
+        CheckConstraint(_one_of("decided_by", DECIDED_BY), name="decided_by"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    conflict_id: Mapped[int | None] = mapped_column(
+        ForeignKey("micro_conflicts.id", ondelete="SET NULL"), index=True
+    )
+    decision_index: Mapped[int] = mapped_column(Integer)
+    conflict_index: Mapped[int] = mapped_column(Integer)
+    game_index: Mapped[int] = mapped_column(Integer)
+    sim_time: Mapped[float] = mapped_column(Float)
+    n_opponents: Mapped[int] = mapped_column(Integer)
+    opponents: Mapped[list[Any]] = mapped_column()  # pedestrian ids, principal first
+    RCC: Mapped[float] = mapped_column(Float)
+    RCD: Mapped[float] = mapped_column(Float)
+    RDC: Mapped[float] = mapped_column(Float)
+    RDD: Mapped[float] = mapped_column(Float)
+    OCC: Mapped[float] = mapped_column(Float)
+    OCD: Mapped[float] = mapped_column(Float)
+    ODC: Mapped[float] = mapped_column(Float)
+    ODD: Mapped[float] = mapped_column(Float)
+    Nd: Mapped[float] = mapped_column(Float)
+    delta_mission: Mapped[float] = mapped_column(Float)
+    delta_social: Mapped[float] = mapped_column(Float)
+    delta_smax: Mapped[float] = mapped_column(Float)
+    td: Mapped[float] = mapped_column(Float)
+    label: Mapped[str] = mapped_column(String(1))  # the move: C or D
+    decided_by: Mapped[str] = mapped_column(String(16))  # human / model / bot
+    operator: Mapped[str | None] = mapped_column(String(100))  # bot or model name
+    reaction_time_ms: Mapped[float | None] = mapped_column(Float)  # humans only
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    run: Mapped[Run] = relationship(back_populates="decisions")
+
+    def features(self) -> dict[str, float]:
+        """The 13 features by name, in ``FEATURE_NAMES`` order."""
+        return {name: float(getattr(self, name)) for name in FEATURE_NAMES}
+
+
+_feature_columns = [c.name for c in Decision.__table__.columns if c.name in FEATURE_NAMES]
+if tuple(_feature_columns) != FEATURE_NAMES:  # the columns must follow sim's feature list
+    raise RuntimeError(f"decisions feature columns {_feature_columns} != {FEATURE_NAMES}")
