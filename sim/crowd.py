@@ -102,18 +102,25 @@ def respawn(
 
 
 def avoidance(pos: Array, vel: Array, radius: float, config: CrowdConfig) -> Array:
-    """Social-force repulsion among pedestrians (vectorised over all pairs)."""
+    """Social-force repulsion among pedestrians, over the pairs within range only."""
+    n = len(pos)
+    push = np.zeros((n, 2))
+    if n < 2:
+        return push
     disp = pos[:, None, :] - pos[None, :, :]
-    dist = np.hypot(disp[..., 0], disp[..., 1])
-    np.fill_diagonal(dist, np.inf)
+    d2 = disp[..., 0] ** 2 + disp[..., 1] ** 2
+    reach = config.avoidance_range + 2 * radius
+    ii, jj = np.nonzero((d2 < reach * reach) & (d2 > 0.0))
+    if len(ii) == 0:
+        return push
+    d = disp[ii, jj]
+    dist = np.sqrt(d2[ii, jj])
     gap = dist - 2 * radius
-    near = dist < config.avoidance_range + 2 * radius
     # Pedestrians react more to those ahead of them than to those behind.
-    speed = np.hypot(vel[:, 0], vel[:, 1])
-    fwd = vel / np.maximum(speed, 1e-6)[:, None]
-    ahead = -(disp * fwd[:, None, :]).sum(axis=2) / np.maximum(dist, 1e-6)
-    weight = np.where(near, np.exp(-np.maximum(gap, 0.0) / 0.35) * (0.6 + 0.4 * (ahead > 0)), 0.0)
-    push: Array = config.avoidance_strength * (
-        weight[..., None] * disp / np.maximum(dist, 1e-6)[..., None]
-    ).sum(axis=1)
-    return push
+    v = vel[ii]
+    ahead = -(d[:, 0] * v[:, 0] + d[:, 1] * v[:, 1]) > 0
+    weight = np.exp(-np.maximum(gap, 0.0) / 0.35) * (0.6 + 0.4 * ahead) / dist
+    push[:, 0] = np.bincount(ii, weights=weight * d[:, 0], minlength=n)
+    push[:, 1] = np.bincount(ii, weights=weight * d[:, 1], minlength=n)
+    result: Array = config.avoidance_strength * push
+    return result

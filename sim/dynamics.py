@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 ROBOT_CLEARANCE = 2.0  # m: nobody starts closer than this to the robot
+PLANNING_RADIUS = 6.0  # m: pedestrians farther away do not change the robot's plan
 
 
 def initial_positions(world: World) -> Array:
@@ -56,7 +57,7 @@ def step(world: World) -> None:
         moving, np.arctan2(world.ped_vel[:, 1], world.ped_vel[:, 0]), world.crowd.heading
     )
     if world.steps % world_interval(cfg.robot.replan_interval, cfg.dt) == 0:
-        near = np.hypot(*(world.ped_pos - world.robot_pos).T) < 10.0
+        near = np.hypot(*(world.ped_pos - world.robot_pos).T) < PLANNING_RADIUS
         world.navigator.replan(world.robot_pos, world.ped_pos[near])
 
 

@@ -23,7 +23,7 @@ Array = NDArray[np.float64]
 SCENE_RADIUS = 8.0  # m: pedestrians farther from the robot do not enter a look-ahead
 AHEAD_HALF_ANGLE_DEG = 100.0  # opponents are within this angle of the robot's heading
 PEDESTRIAN_MISSION_WEIGHT = 1.0
-STEP_ASIDE_SPEED = 0.5  # m/s of a pedestrian giving way to the robot  # cost per s of a pedestrian's (non-urgent) delay
+STEP_ASIDE_SPEED = 0.5  # m/s of a pedestrian giving way to the robot
 
 
 def check_games(world: World) -> DecisionRequest | None:

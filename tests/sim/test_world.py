@@ -50,7 +50,7 @@ def test_an_empty_market_is_crossed_without_conflicts_on_schedule():
 def test_each_game_opponent_has_a_costly_dd_and_features_follow_table_1():
     world = World(scenario_config("b", **QUICK)).reset(seed=5)
     seen = 0
-    last_conflict, first_rdd = -1, 0.0
+    last_conflict = -1
     while seen < 25:
         event = world.advance()
         if isinstance(event, EpisodeEnd):
@@ -126,7 +126,8 @@ HASH_SCRIPT = textwrap.dedent(
         event = world.advance()
         if not isinstance(event, DecisionRequest):
             break
-        hashes.append(hashlib.sha256(json.dumps(world.snapshot(), sort_keys=True).encode()).hexdigest())
+        state = json.dumps(world.snapshot(), sort_keys=True).encode()
+        hashes.append(hashlib.sha256(state).hexdigest())
         world.decide("C" if event.decision_index % 3 == 0 else "D")
     print(json.dumps(hashes))
     """
