@@ -156,14 +156,14 @@ class World:
         if reached or self.time >= self.config.time_limit_s:
             if self.conflict is not None:
                 games_flow.close_conflict(self)
-            self.ended = EpisodeEnd("goal" if reached else "timeout", self.metrics_for(reached))
+            outcome = "goal" if reached else "timeout"
+            self.ended = EpisodeEnd(outcome, self.metrics_for(outcome))
             return self.ended
         return None
 
     # -- read-outs ------------------------------------------------------------------
 
-    def metrics_for(self, reached: bool | None = None) -> dict[str, Any]:
-        outcome = self.ended.outcome if self.ended else ("goal" if reached else "running")
+    def metrics_for(self, outcome: str = "running") -> dict[str, Any]:
         return {
             "scenario": self.config.scenario,
             "seed": self.seed,

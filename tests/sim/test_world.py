@@ -148,3 +148,15 @@ def test_two_fresh_processes_give_the_same_snapshot_hash_at_every_decision():
     # Sanity: the hash does change from one decision to the next.
     assert len(set(runs[0])) == len(runs[0])
     assert hashlib.sha256(b"").hexdigest() not in runs[0]
+
+
+def test_a_timeout_is_reported_as_such():
+    world = World(scenario_config("b", crowd_size=30, time_limit_s=3.0)).reset(seed=4)
+    while True:
+        event = world.advance()
+        if isinstance(event, EpisodeEnd):
+            break
+        world.decide("C")
+    assert event.outcome == "timeout" and event.metrics["outcome"] == "timeout"
+    assert world.metrics()["outcome"] == "timeout"
+    assert event.metrics["mission_time_s"] == pytest.approx(3.0, abs=0.05)
