@@ -60,20 +60,24 @@ def frame_message(snapshot: dict[str, Any]) -> str:
     return '{"type":"frame",' + body[1:] if body != "{}" else '{"type":"frame"}'
 
 
-def decision_request_message(request: DecisionRequest, state_hash: str, run_index: int) -> str:
-    # The payoffs and the other features stay on the server (the paper hid them).
-    return json.dumps(
-        {
-            "type": "decision_request",
-            "run_index": run_index,
-            "decision_index": request.decision_index,
-            "conflict_index": request.conflict_index,
-            "game_index": request.game_index,
-            "opponents": list(request.opponents),
-            "sim_time": request.sim_time,
-            "state_hash": state_hash,
-        }
-    )
+def decision_request_message(
+    request: DecisionRequest, state_hash: str, run_index: int, *, reveal: bool = False
+) -> str:
+    """The prompt for a game. A person never sees the payoffs (as in the paper); a bot's
+    scripted operator decides from them, so ``reveal`` adds the whole request."""
+    message: dict[str, Any] = {
+        "type": "decision_request",
+        "run_index": run_index,
+        "decision_index": request.decision_index,
+        "conflict_index": request.conflict_index,
+        "game_index": request.game_index,
+        "opponents": list(request.opponents),
+        "sim_time": request.sim_time,
+        "state_hash": state_hash,
+    }
+    if reveal:
+        message["request"] = request.to_json()
+    return json.dumps(message)
 
 
 def error_message(code: str, message: str) -> str:
@@ -136,7 +140,10 @@ class RunSession:
         self.handle.announced = request
         self.resume.clear()
         run_index = int(self.config.run_info.get("index", 0))
-        message = decision_request_message(request, snapshot_hash(snapshot), run_index)
+        reveal = self.handle.decided_by == "bot"
+        message = decision_request_message(
+            request, snapshot_hash(snapshot), run_index, reveal=reveal
+        )
         await self.ws.send_text(message)
 
     async def _watch_takeover(self, stop: asyncio.Event, scope: anyio.CancelScope) -> None:

@@ -69,7 +69,7 @@ def test_a_bot_plays_a_whole_run_and_every_decision_is_committed(
             message = next_message(ws, "decision_request", "run_end")
             if message["type"] == "run_end":
                 break
-            assert "features" not in message and "payoffs" not in message
+            assert message["request"]["decision_index"] == message["decision_index"]
             move = "CD"[message["decision_index"] % 2]
             ws.send_json(
                 {
@@ -168,11 +168,24 @@ def test_oversized_or_malformed_messages_close_the_socket(
     assert stored() == []
 
 
-def test_a_participant_page_cannot_speed_up(client: TestClient, make_study: Any) -> None:
-    url = consented(client, make_study().tokens[0])
+def test_a_person_sees_no_payoffs_cannot_speed_up_and_has_reaction_times_stored(
+    client: TestClient, make_study: Any, stored: Stored
+) -> None:
+    crowded = {"*": {"crowd_size": 25, "time_limit_s": 20.0}}  # meets someone within seconds
+    url = consented(client, make_study(overrides=crowded).tokens[0])
     with client.websocket_connect(url) as ws:
         ws.send_json({"type": "speed", "speed": 50})
         assert next_message(ws, "error")["code"] == "forbidden"
+        request = next_message(ws, "decision_request")
+        assert set(request) == {
+            "type", "run_index", "decision_index", "conflict_index", "game_index",
+            "opponents", "sim_time", "state_hash",
+        }  # fmt: skip
+        k = request["decision_index"]
+        ws.send_json({"type": "decision", "decision_index": k, "move": "C",
+                      "reaction_time_ms": 812, "operator": "pretend-bot"})  # fmt: skip
+        assert next_message(ws, "ack") == {"type": "ack", "decision_index": k}
+    assert stored() == [(1, k, "C", "human", 812.0)]
 
 
 def test_a_reconnection_rejoins_the_run_where_it_was(

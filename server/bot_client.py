@@ -1,0 +1,171 @@
+"""A bot participant: plays a whole study through the real HTTP and WebSocket path.
+
+Used by ``giveway bots`` (demo data, tests) and ``bench/server.py`` (load). The bot is a
+client like the participant's page: it gives consent, connects to ``/ws/run/{token}``,
+answers each ``decision_request`` with a scripted operator (``sim.operators``), and
+connects again for the next run until the study hands out a completion code. A dropped
+connection (e.g. a server restart) is retried until ``reconnect_timeout_s`` passes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import httpx
+from websockets.asyncio.client import ClientConnection, connect
+from websockets.exceptions import ConnectionClosed, InvalidHandshake
+
+from sim.features import DecisionRequest
+from sim.operators import Operator
+
+FATAL_CLOSE_CODES = {4400, 4401, 4403, 4404, 4409, 4413}
+
+
+class BotError(RuntimeError):
+    """The server refused the bot for good (a fatal close code or an HTTP error)."""
+
+
+@dataclass
+class BotStats:
+    """What one bot saw: for the CLI's summary and the benchmark."""
+
+    token: str
+    runs: int = 0
+    decisions: int = 0
+    frames: int = 0
+    streaming_s: float = 0.0  # wall time the world was running (frames flowing)
+    ack_ms: list[float] = field(default_factory=list)  # decision sent -> ack received
+    reconnects: int = 0
+    completion_code: str | None = None
+    run_ends: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def frame_rate(self) -> float:
+        return self.frames / self.streaming_s if self.streaming_s > 0 else 0.0
+
+
+# Called for every message the bot receives (tests use it to watch or to stop the bot).
+Observer = Callable[[dict[str, Any]], None]
+
+
+class BotParticipant:
+    """Plays one participant's study; ``await bot.play()``."""
+
+    def __init__(
+        self,
+        base_url: str,
+        token: str,
+        operator: Operator,
+        *,
+        speed: float = 1.0,
+        reconnect_timeout_s: float = 30.0,
+        observer: Observer | None = None,
+    ) -> None:
+        self.base_url = base_url.rstrip("/")
+        self.token = token
+        self.operator = operator
+        self.speed = speed
+        self.reconnect_timeout_s = reconnect_timeout_s
+        self.observer = observer
+        self.stats = BotStats(token=token)
+
+    @property
+    def ws_url(self) -> str:
+        scheme, rest = self.base_url.split("://", 1)
+        return f"{'wss' if scheme == 'https' else 'ws'}://{rest}/ws/run/{self.token}"
+
+    async def play(self, max_runs: int | None = None) -> BotStats:
+        """Consents, then plays run after run until the study is completed."""
+        state = await self._http("POST", "/consent")
+        while not state["completed"] and (max_runs is None or self.stats.runs < max_runs):
+            await self.play_run()
+            state = await self._http("GET", "")
+        self.stats.completion_code = state.get("completion_code")
+        return self.stats
+
+    async def play_run(self) -> dict[str, Any]:
+        """Plays the current run to its end (reconnecting on drops); its run_end message."""
+        deadline = time.monotonic() + self.reconnect_timeout_s
+        while True:
+            try:
+                async with connect(self.ws_url, compression=None, open_timeout=10) as ws:
+                    end = await self._stream(ws)
+                    deadline = time.monotonic() + self.reconnect_timeout_s
+                    if end is not None:
+                        self.stats.runs += 1
+                        self.stats.run_ends.append(end)
+                        return end
+            except ConnectionClosed as closed:
+                code = closed.rcvd.code if closed.rcvd is not None else None
+                if code in FATAL_CLOSE_CODES:
+                    reason = closed.rcvd.reason if closed.rcvd is not None else ""
+                    raise BotError(f"server closed the run with {code}: {reason}") from None
+            except (TimeoutError, OSError, InvalidHandshake):
+                pass  # the server is (re)starting
+            if time.monotonic() > deadline:
+                raise BotError(f"could not reach {self.ws_url} for {self.reconnect_timeout_s} s")
+            self.stats.reconnects += 1
+            await asyncio.sleep(0.2)
+
+    async def _stream(self, ws: ClientConnection) -> dict[str, Any] | None:
+        if self.speed != 1.0:
+            await ws.send(json.dumps({"type": "speed", "speed": self.speed}))
+        running_since: float | None = time.monotonic()
+        sent_at: float | None = None
+        async for raw in ws:
+            message = json.loads(raw)
+            if self.observer is not None:
+                self.observer(message)
+            kind = message["type"]
+            if kind == "frame":
+                self.stats.frames += 1
+            elif kind == "decision_request":
+                if running_since is not None:
+                    self.stats.streaming_s += time.monotonic() - running_since
+                    running_since = None
+                sent_at = time.monotonic()
+                await ws.send(json.dumps(self._decision(message)))
+            elif kind == "ack":
+                if sent_at is not None and not message.get("duplicate"):
+                    self.stats.ack_ms.append(1000.0 * (time.monotonic() - sent_at))
+                    self.stats.decisions += 1
+                sent_at = None
+                running_since = time.monotonic()
+            elif kind == "error":
+                raise BotError(f"server refused a bot message: {message}")
+            elif kind == "run_end":
+                if running_since is not None:
+                    self.stats.streaming_s += time.monotonic() - running_since
+                return dict(message)
+        return None
+
+    def _decision(self, message: dict[str, Any]) -> dict[str, Any]:
+        request = DecisionRequest.from_json(message["request"])
+        return {
+            "type": "decision",
+            "decision_index": message["decision_index"],
+            "move": self.operator.decide(request),
+            "operator": self.operator.name,
+        }
+
+    async def _http(self, method: str, path: str) -> dict[str, Any]:
+        url = f"{self.base_url}/api/participant/{self.token}{path}"
+        deadline = time.monotonic() + self.reconnect_timeout_s
+        async with httpx.AsyncClient(timeout=30) as client:
+            while True:
+                try:
+                    response = await client.request(method, url)
+                    break
+                except httpx.TransportError:  # the server is (re)starting
+                    if time.monotonic() > deadline:
+                        raise BotError(f"could not reach {url}") from None
+                    await asyncio.sleep(0.2)
+        if response.status_code != 200:
+            raise BotError(f"{method} {url}: {response.status_code} {response.text}")
+        state: dict[str, Any] = response.json()
+        return state
