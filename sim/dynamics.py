@@ -40,8 +40,9 @@ def initial_positions(world: World) -> Array:
 def step(world: World) -> None:
     """Advance physics by dt with the current moves and steering."""
     cfg = world.config
-    update_crowd_life(world)
-    ped_vel = crowd_velocities(world)
+    cells = world.grids.pedestrian_cells(world.ped_pos)
+    update_crowd_life(world, cells)
+    ped_vel = crowd_velocities(world, cells)
     robot_vel = robot_velocity(world)
     world.physics.set_velocities(np.vstack([robot_vel[None, :], ped_vel]))
     speed = math.hypot(robot_vel[0], robot_vel[1])
@@ -65,10 +66,10 @@ def world_interval(seconds: float, dt: float) -> int:
     return max(1, int(round(seconds / dt)))
 
 
-def update_crowd_life(world: World) -> None:
+def update_crowd_life(world: World, cells: tuple[NDArray[np.int64], NDArray[np.int64]]) -> None:
     """Arrivals, dwelling, choosing the next shop, leaving and being replaced."""
     crowd, grids, cfg = world.crowd, world.grids, world.config.crowd
-    i, j = grids.pedestrian_cells(world.ped_pos)
+    i, j = cells
     dist = grids.target_distance[crowd.target, i, j]
     arrived = (dist <= ARRIVAL_DISTANCE) & (crowd.state != DWELLING)
     for k in np.nonzero(arrived & (crowd.state == WALKING))[0]:
@@ -101,13 +102,13 @@ def entry_point(world: World, gate: int) -> tuple[float, float]:
     return grid.centre(i, j)
 
 
-def crowd_velocities(world: World) -> Array:
+def crowd_velocities(world: World, cells: tuple[NDArray[np.int64], NDArray[np.int64]]) -> Array:
     """Desired velocity along the shop's flow field + avoidance + noise, relaxed in time."""
     crowd, grids, cfg = world.crowd, world.grids, world.config.crowd
     if crowd.size == 0:
         return np.zeros((0, 2))
     pos, vel = world.ped_pos, world.ped_vel
-    i, j = grids.pedestrian_cells(pos)
+    i, j = cells
     direction = grids.target_flow[crowd.target, i, j].astype(np.float64)
     walking = crowd.state != DWELLING
     desired = direction * (crowd.pref_speed * walking)[:, None]

@@ -54,8 +54,8 @@ def along_path(path: Array, distances: Array) -> tuple[Array, Array]:
         n = len(distances)
         return np.repeat(path[:1], n, axis=0), np.zeros((n, 2))
     cum = np.concatenate(([0.0], np.cumsum(seg_len)))
-    d = np.clip(distances, 0.0, cum[-1])
-    idx = np.clip(np.searchsorted(cum, d, side="right") - 1, 0, len(seg_len) - 1)
+    d = np.minimum(np.maximum(distances, 0.0), cum[-1])
+    idx = np.minimum(np.maximum(np.searchsorted(cum, d, side="right") - 1, 0), len(seg_len) - 1)
     frac = (d - cum[idx]) / np.maximum(seg_len[idx], 1e-12)
     points = path[idx] + seg[idx] * frac[:, None]
     dirs = seg[idx] / np.maximum(seg_len[idx], 1e-12)[:, None]

@@ -38,8 +38,9 @@ class MarketGrids:
 
     def pedestrian_cells(self, pos: Array) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         res = self.pedestrian.resolution
-        i = np.clip((pos[:, 0] / res).astype(np.int64), 0, self.pedestrian.nx - 1)
-        j = np.clip((pos[:, 1] / res).astype(np.int64), 0, self.pedestrian.ny - 1)
+        # minimum/maximum rather than np.clip: this runs every step and clip is slow on ints.
+        i = np.minimum(np.maximum((pos[:, 0] / res).astype(np.int64), 0), self.pedestrian.nx - 1)
+        j = np.minimum(np.maximum((pos[:, 1] / res).astype(np.int64), 0), self.pedestrian.ny - 1)
         return i, j
 
 

@@ -1,4 +1,4 @@
-"""sim and learners never import study, server, FastAPI or SQLAlchemy (checked in a fresh process)."""
+"""sim and learners never import study, server, FastAPI or SQLAlchemy (fresh process)."""
 
 from __future__ import annotations
 

@@ -53,7 +53,7 @@ def test_each_game_opponent_has_a_costly_dd_and_features_follow_table_1():
     last_conflict = -1
     while seen < 25:
         event = world.advance()
-        if isinstance(event, EpisodeEnd):
+        if not isinstance(event, DecisionRequest):
             break
         scene, near = scene_of(world)
         local = [int(np.nonzero(world.crowd.ids[near] == pid)[0][0]) for pid in event.opponents]
