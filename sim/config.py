@@ -90,7 +90,7 @@ class RobotConfig:
     width: float = 0.5  # m
     cruise_speed: float = 1.0  # m/s
     grid_resolution: float = 0.25  # m per navigation cell
-    replan_interval: float = 0.25  # s between D* Lite repairs
+    replan_interval: float = 0.4  # s between D* Lite repairs (0.4 m at cruise speed)
     crowd_cell_cost: float = 2.0  # extra traversal cost of cells next to a pedestrian
     crowd_cell_radius: float = 0.6  # m around a pedestrian that costs extra
     lookahead: float = 0.75  # m, path-following carrot distance

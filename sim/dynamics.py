@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
 Array = NDArray[np.float64]
 ROBOT_CLEARANCE = 2.0  # m: nobody starts closer than this to the robot
+AVOIDANCE_EVERY = 2  # steps between social-force updates (15 Hz is plenty for walking)
 PLANNING_RADIUS = 6.0  # m: pedestrians farther away do not change the robot's plan
 
 
@@ -112,7 +113,9 @@ def crowd_velocities(world: World, cells: tuple[NDArray[np.int64], NDArray[np.in
     direction = grids.target_flow[crowd.target, i, j].astype(np.float64)
     walking = crowd.state != DWELLING
     desired = direction * (crowd.pref_speed * walking)[:, None]
-    push = avoidance(pos, vel, cfg.radius, cfg) + robot_push(world)
+    if world.steps % AVOIDANCE_EVERY == 0 or world.crowd_push.shape != pos.shape:
+        world.crowd_push = avoidance(pos, vel, cfg.radius, cfg) + robot_push(world)
+    push = world.crowd_push
     noise = world.rng.normal(0.0, cfg.noise, (crowd.size, 2)) * walking[:, None]
     crowd.intent = desired
     target = desired + push * cfg.relaxation_time + noise

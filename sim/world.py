@@ -73,6 +73,7 @@ class World:
         self.robot_heading = heading
         self.robot_free_length = self.grids.goal_distance_at(start)
         self.state = self.physics.states()
+        self.crowd_push = np.zeros((0, 2))
         self.conflict: MicroConflict | None = None
         self.game: Game | None = None
         self.robot_move: Move | None = None

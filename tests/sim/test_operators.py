@@ -1,0 +1,64 @@
+"""Scripted bot operators behind the one decide(request) protocol."""
+
+from __future__ import annotations
+
+import pytest
+
+from sim.features import FEATURE_NAMES, DecisionRequest
+from sim.operators import BestResponse, Noisy, Operator, Threshold, bot_operator
+
+
+def request(**features: float) -> DecisionRequest:
+    values = dict.fromkeys(FEATURE_NAMES, 0.0)
+    values.update(features)
+    return DecisionRequest(
+        scenario="a",
+        seed=0,
+        decision_index=0,
+        conflict_index=0,
+        game_index=0,
+        sim_time=1.0,
+        features=values,
+        opponents=(3,),
+        urgent=True,
+    )
+
+
+def test_best_response_assumes_a_dove_opponent():
+    assert BestResponse().decide(request(RCC=1.0, RDC=0.0)) == "D"
+    assert BestResponse().decide(request(RCC=1.0, RDC=5.0)) == "C"
+
+
+def test_threshold_keeps_going_when_late_or_when_yielding_is_cheap_for_them():
+    bot = Threshold(max_delay_s=6.0, max_odc=4.0)
+    assert bot.decide(request(td=7.0, ODC=10.0)) == "D"
+    assert bot.decide(request(td=1.0, ODC=2.0)) == "D"
+    assert bot.decide(request(td=1.0, ODC=10.0)) == "C"
+
+
+def test_noisy_flips_at_its_rate_and_is_seeded():
+    flips = [Noisy(bot_operator("hawk"), p=0.3, seed=1).decide(request()) for _ in range(1)]
+    assert flips
+    bot = Noisy(bot_operator("hawk"), p=0.3, seed=1)
+    moves = [bot.decide(request()) for _ in range(2000)]
+    assert moves.count("C") / len(moves) == pytest.approx(0.3, abs=0.04)
+    again = Noisy(bot_operator("hawk"), p=0.3, seed=1)
+    assert [again.decide(request()) for _ in range(2000)] == moves
+
+
+def test_every_bot_implements_the_protocol():
+    for name in (
+        "dove",
+        "hawk",
+        "best-response",
+        "threshold",
+        "noisy-best-response",
+        "noisy:dove:0.5",
+    ):
+        bot = bot_operator(name, seed=2)
+        assert isinstance(bot, Operator)
+        assert bot.decide(request()) in ("C", "D")
+    with pytest.raises(ValueError, match="unknown operator"):
+        bot_operator("nobody")
+    with pytest.raises(ValueError, match="flip probability"):
+        Noisy(bot_operator("dove"), p=1.5)
