@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import threading
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 import anyio.to_thread
 from fastapi import FastAPI
@@ -35,10 +36,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         await anyio.to_thread.run_sync(db.upgrade, url)
         engine = db.make_engine(url)
         app.state.session_factory = db.make_session_factory(engine)
-        app.state.registry = LiveRunRegistry(_run_opener(app))
         # The first World of a process builds the market's grids and distance fields
         # (seconds); do it now, in the background, rather than in a participant's face.
-        threading.Thread(target=_warm_up, name="giveway-warm-up", daemon=True).start()
+        warmed = threading.Event()
+        threading.Thread(
+            target=_warm_up, args=(warmed,), name="giveway-warm-up", daemon=True
+        ).start()
+        app.state.registry = LiveRunRegistry(_run_opener(app, warmed))
         try:
             yield
         finally:
@@ -56,16 +60,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-def _warm_up() -> None:
+WARM_UP_WAIT_S = 60.0  # a run opened during warm-up waits for it rather than redo it
+
+
+def _warm_up(done: threading.Event) -> None:
     from sim import World, scenario_config
 
-    World(scenario_config("a")).reset(seed=0)
+    try:
+        World(scenario_config("a")).reset(seed=0)
+    finally:
+        done.set()
 
 
-def _run_opener(app: FastAPI):  # type: ignore[no-untyped-def]
+def _run_opener(app: FastAPI, warmed: threading.Event) -> Callable[[int], Any]:
     from study.runs import LiveRun
 
     def open_run(run_id: int) -> LiveRun:
+        warmed.wait(WARM_UP_WAIT_S)
         return LiveRun.open(app.state.session_factory, run_id)
 
     return open_run
