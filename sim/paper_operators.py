@@ -8,12 +8,14 @@ noisy logistic rule on saturated features::
     z      = bias + sum_k weight_k * phi(x_k)      # > 0 leans towards D
     P(D)   = lapse / 2 + (1 - lapse) * sigmoid(z)
 
-and the move is drawn from P(D) with the operator's own generator.  The signs follow the
-paper's discussion: the later the robot already is (td, delta_mission) and the dearer it
-is for the robot to wait (RCC, the cost of (C, C)), the more it keeps going; the more the
-pedestrian would pay for stepping aside (ODC, its cost of (D, C)) and the worse the
-conflict looks (delta_social), the more it gives way.  Weights, bias (assertiveness) and
-lapse rate differ per participant, drawn from ``(seed, participant)``.
+and the move is drawn from P(D) with the operator's own generator.  The signs: the later
+the robot already is (td, delta_mission), the more it keeps going (D); the more the
+pedestrian would pay for stepping aside (ODC, its cost when the robot plays D and it
+plays C), the worse the conflict looks (delta_social) and the more the robot already
+pays standing still (RCC, the cost of (C, C), which in this simulation is mostly the
+social cost of being inside the pedestrian's space), the more it gives way (C).
+Weights, bias (assertiveness) and lapse rate differ per participant, drawn from
+``(seed, participant)``.  docs/reproduce.md explains the choices.
 
 This is a stand-in for data, not a model of people (see docs/reproduce.md).
 """
@@ -45,21 +47,20 @@ class PaperLikeModel:
     )
     # Mean weight per feature on phi; the sign is the direction (+ towards D).
     weights: tuple[tuple[str, float], ...] = (
-        ("td", 2.5),
-        ("delta_mission", 2.0),
-        ("ODC", -3.0),
-        ("RCC", 2.5),
-        ("delta_social", -2.0),
+        ("td", 8.0),
+        ("delta_mission", 6.0),
+        ("ODC", -6.0),
+        ("RCC", -6.0),
+        ("delta_social", -6.0),
     )
     weight_spread: float = 0.35  # log-normal sigma of each participant's weight magnitudes
-    bias_mean: float = -0.6
+    bias_mean: float = -0.5
     bias_sd: float = 0.5  # participants differ in assertiveness
     lapse_range: tuple[float, float] = (0.05, 0.15)  # chance of a random move, per participant
 
     def __post_init__(self) -> None:
-        if [n for n, _ in self.scales] != list(INFORMATIVE) or [
-            n for n, _ in self.weights
-        ] != list(INFORMATIVE):
+        names = ([n for n, _ in self.scales], [n for n, _ in self.weights])
+        if any(found != list(INFORMATIVE) for found in names):
             raise ValueError(f"scales and weights must name {INFORMATIVE} in that order")
         if any(s <= 0.0 for _, s in self.scales):
             raise ValueError("scales must be positive")
