@@ -42,7 +42,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         threading.Thread(
             target=_warm_up, args=(warmed,), name="giveway-warm-up", daemon=True
         ).start()
-        app.state.registry = LiveRunRegistry(_run_opener(app, warmed))
+        app.state.registry = LiveRunRegistry(
+            _run_opener(app, warmed), simulation_threads=settings.simulation_threads
+        )
         try:
             yield
         finally:

@@ -115,7 +115,7 @@ class BotParticipant:
     async def _stream(self, ws: ClientConnection) -> dict[str, Any] | None:
         if self.speed != 1.0:
             await ws.send(json.dumps({"type": "speed", "speed": self.speed}))
-        running_since: float | None = time.monotonic()
+        running_since: float | None = None  # from the first frame: opening may replay
         sent_at: float | None = None
         async for raw in ws:
             message = json.loads(raw)
@@ -124,6 +124,8 @@ class BotParticipant:
             kind = message["type"]
             if kind == "frame":
                 self.stats.frames += 1
+                if running_since is None and sent_at is None:
+                    running_since = time.monotonic()
             elif kind == "decision_request":
                 if running_since is not None:
                     self.stats.streaming_s += time.monotonic() - running_since

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import anyio
 import anyio.to_thread
 
 from sim.features import DecisionRequest
@@ -54,10 +55,20 @@ class RunHandle:
     def world(self) -> Any:
         return self.live.world
 
-    async def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-        """Runs ``fn`` in a worker thread, never two at once for this run."""
+    async def call(
+        self,
+        fn: Callable[..., Any],
+        *args: Any,
+        limiter: anyio.CapacityLimiter | None = None,
+        **kwargs: Any,
+    ) -> Any:
+        """Runs ``fn`` in a worker thread, never two at once for this run.
+
+        ``limiter`` bounds how many such calls run at once across all runs (the default:
+        anyio's shared pool).
+        """
         async with self._world_lock:
-            return await anyio.to_thread.run_sync(lambda: fn(*args, **kwargs))
+            return await anyio.to_thread.run_sync(lambda: fn(*args, **kwargs), limiter=limiter)
 
     async def take_over(self) -> asyncio.Event:
         """Makes the caller the run's only driver; the previous one is told to stop.
@@ -86,10 +97,21 @@ class RunHandle:
 class LiveRunRegistry:
     """The in-memory registry of live runs (one per app)."""
 
-    def __init__(self, open_run: Callable[[int], Any]) -> None:
+    def __init__(self, open_run: Callable[[int], Any], simulation_threads: int = 2) -> None:
         self._open_run = open_run  # run id -> LiveRun (may replay; called in a thread)
         self._handles: dict[int, RunHandle] = {}
         self._opening: dict[int, asyncio.Lock] = {}
+        self._simulation_threads = simulation_threads
+        self._limiter: anyio.CapacityLimiter | None = None
+
+    @property
+    def simulation_limiter(self) -> anyio.CapacityLimiter:
+        """Bounds the threads stepping worlds at once. Stepping holds the GIL, so more
+        threads than cores only add contention, and commits (which must be quick, the
+        participant waits for the ack) would queue behind them in a shared pool."""
+        if self._limiter is None:  # made lazily: a limiter belongs to the running loop
+            self._limiter = anyio.CapacityLimiter(self._simulation_threads)
+        return self._limiter
 
     def __len__(self) -> int:
         return len(self._handles)

@@ -93,8 +93,10 @@ class RunSession:
         handle: RunHandle,
         config: LoopConfig,
         on_run_end: Callable[[], None] = lambda: None,
+        limiter: anyio.CapacityLimiter | None = None,
     ) -> None:
         self.ws = websocket
+        self.limiter = limiter  # for stepping the world (see LiveRunRegistry)
         self.on_run_end = on_run_end
         self.handle = handle
         self.config = config
@@ -169,8 +171,10 @@ class RunSession:
             last = now
             steps = max(1, math.floor(owed))
             owed -= steps
-            event, snapshot = await self.handle.call(self._advance, steps)
-            await self.ws.send_text(frame_message(snapshot))
+            event, snapshot, frame = await self.handle.call(
+                self._advance, steps, limiter=self.limiter
+            )
+            await self.ws.send_text(frame)
             if live.done:
                 await self._end_run(event)
                 scope.cancel()
@@ -185,11 +189,12 @@ class RunSession:
             else:
                 next_tick = time.monotonic() + interval  # fell behind: don't burst
 
-    def _advance(self, steps: int) -> tuple[Any, dict[str, Any]]:
-        """Runs in a worker thread: advance (stores the run when it ends), then draw."""
+    def _advance(self, steps: int) -> tuple[Any, dict[str, Any], str]:
+        """Runs in a worker thread: advance (stores the run when it ends), draw, encode."""
         live = self.handle.live
         event = live.advance(max_steps=steps)
-        return event, live.snapshot()
+        snapshot = live.snapshot()
+        return event, snapshot, frame_message(snapshot)
 
     async def _end_run(self, end: Any) -> None:
         self.ended = True

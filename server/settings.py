@@ -27,8 +27,26 @@ class Settings(BaseSettings):
     snapshot_hz: float = Field(default=25.0, gt=0, le=120, description="frames per second sent")
     max_bot_speed: float = Field(default=50.0, ge=1, description="fastest bot speed-up allowed")
     max_message_bytes: int = Field(default=4096, ge=64, description="largest WebSocket message")
+    simulation_threads: int = Field(
+        default=2, ge=1, le=64, description="worlds stepped at once (GIL-bound: ~cores)"
+    )
     public_url: str | None = Field(
         default=None, description="base URL printed in participant links (default: host:port)"
+    )
+    queue_url: str | None = Field(
+        default=None,
+        description="job queue: redis://…, postgresql://…, sqlite:///…; default: SQLite file",
+    )
+    queue_name: str = Field(default="giveway", min_length=1, description="huey's queue name")
+    embedded_worker: bool = Field(
+        default=True, description="giveway serve starts and supervises a job consumer itself"
+    )
+    artifacts_dir: Path | None = Field(
+        default=None, description="trained models (shared by all workers); default data_dir/models"
+    )
+    job_heartbeat_s: float = Field(default=5.0, gt=0, description="s between a job's heartbeats")
+    job_stale_after_s: float = Field(
+        default=60.0, gt=0, description="s without a heartbeat before a running job is failed"
     )
 
     @property

@@ -89,7 +89,13 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
     )
     stop = await handle.take_over()
     try:
-        session = RunSession(websocket, handle, config, on_run_end=lambda: registry.discard(run_id))
+        session = RunSession(
+            websocket,
+            handle,
+            config,
+            on_run_end=lambda: registry.discard(run_id),
+            limiter=registry.simulation_limiter,
+        )
         await session.serve(stop)
     finally:
         handle.release(stop)
