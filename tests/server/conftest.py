@@ -6,41 +6,29 @@ database per test (skipped locally when none runs, a failure in CI).
 
 from __future__ import annotations
 
-import secrets
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import create_engine, make_url, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 import study
 from server.app import create_app
 from server.settings import Settings
 from study.models import Decision
+from tests.server.databases import BACKENDS, fresh_database
 
 # Short runs that still meet pedestrians early: few of them, a short time limit.
 SHORT_RUNS = {"*": {"crowd_size": 8, "time_limit_s": 25.0}}
 
 
-@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+@pytest.fixture(params=BACKENDS)
 def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
-    if request.param == "sqlite":
-        yield f"sqlite:///{tmp_path / 'giveway.sqlite3'}"
-        return
-    base = request.getfixturevalue("postgres_url")
-    name = f"giveway_server_{secrets.token_hex(6)}"
-    admin = create_engine(base, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    try:
-        yield make_url(base).set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
+    with fresh_database(request, tmp_path) as url:
+        yield url
 
 
 @pytest.fixture
