@@ -7,9 +7,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
-from sim import bot_operator, run_episode, scenario_config
+# bench/sim.py is named like the package: keep bench/ off the import path.
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).parent.resolve()]
+
+from sim import bot_operator, run_episode, scenario_config  # noqa: E402
 
 
 def calibrate(scenario: str, seeds: int, operator: str) -> dict[str, float]:
