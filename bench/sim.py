@@ -22,9 +22,10 @@ from sim import DecisionRequest, EpisodeEnd, World, bot_operator, scenario_confi
 from sim.physics import build_physics  # noqa: E402
 
 
-def run_world(scenario: str, seed: int, operator: str) -> tuple[float, int, float]:
+def run_world(scenario: str, seed: int, operator: str) -> tuple[float, float, int, float]:
     world = World(scenario_config(scenario)).reset(seed=seed)
     bot = bot_operator(operator, seed)
+    cpu = time.process_time()
     start = time.perf_counter()
     while True:
         event = world.advance()
@@ -32,10 +33,10 @@ def run_world(scenario: str, seed: int, operator: str) -> tuple[float, int, floa
             break
         assert isinstance(event, DecisionRequest)
         world.decide(bot.decide(event))
-    return time.perf_counter() - start, world.steps, world.time
+    return time.perf_counter() - start, time.process_time() - cpu, world.steps, world.time
 
 
-def physics_floor(scenario: str, seed: int, steps: int) -> float:
+def physics_floor(scenario: str, seed: int, steps: int) -> tuple[float, float]:
     """The same static market and bodies in a bare pymunk space, stepped ``steps`` times."""
     world = World(scenario_config(scenario)).reset(seed=seed)
     cfg = world.config
@@ -49,10 +50,11 @@ def physics_floor(scenario: str, seed: int, steps: int) -> float:
     )
     rng = np.random.default_rng(seed)
     physics.set_velocities(rng.normal(0.0, 0.8, (1 + world.crowd.size, 2)))
+    cpu = time.process_time()
     start = time.perf_counter()
     for _ in range(steps):
         physics.step(cfg.dt)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def main() -> None:
@@ -62,14 +64,13 @@ def main() -> None:
     parser.add_argument("--operator", default="best-response")
     args = parser.parse_args()
     World(scenario_config(args.scenario)).reset(seed=0)  # warm the per-process map caches
-    wall = floor = sim_time = 0.0
+    wall = cpu = floor = floor_cpu = sim_time = 0.0
     steps = 0
     for seed in range(args.runs):
-        w, n, t = run_world(args.scenario, seed, args.operator)
-        wall += w
-        steps += n
-        sim_time += t
-        floor += physics_floor(args.scenario, seed, n)
+        w, c, n, t = run_world(args.scenario, seed, args.operator)
+        wall, cpu, steps, sim_time = wall + w, cpu + c, steps + n, sim_time + t
+        fw, fc = physics_floor(args.scenario, seed, n)
+        floor, floor_cpu = floor + fw, floor_cpu + fc
     crowd = scenario_config(args.scenario).crowd.size
     print(
         f"scenario {args.scenario}: {crowd} pedestrians, {args.runs} crossings, "
@@ -83,7 +84,15 @@ def main() -> None:
         f"physics floor:  {floor:8.3f} s wall  {steps / floor:9.0f} steps/s  "
         f"real-time factor {sim_time / floor:7.1f}x"
     )
-    print(f"overhead ratio (world / physics floor): {wall / floor:.2f}")
+    print(
+        f"world, CPU time of this process: {cpu:8.3f} s  real-time factor "
+        f"{sim_time / cpu:7.1f}x  (the figure on a shared machine: other load is excluded)"
+    )
+    print(f"physics floor, CPU time:         {floor_cpu:8.3f} s")
+    print(
+        f"overhead ratio (world / physics floor): {wall / floor:.2f} wall, "
+        f"{cpu / max(floor_cpu, 1e-9):.2f} CPU"
+    )
 
 
 if __name__ == "__main__":
