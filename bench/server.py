@@ -52,6 +52,15 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc; NaN elsewhere)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
     study.upgrade(url)
     engine = study.make_engine(url)
@@ -74,9 +83,11 @@ def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
         engine.dispose()
 
 
-async def play(base_url: str, tokens: list[str], operator: str) -> tuple[list[BotStats], float]:
+async def play(
+    base_url: str, tokens: list[str], operator: str, speed: float = 1.0
+) -> tuple[list[BotStats], float]:
     bots = [
-        BotParticipant(base_url, token, bot_operator(operator, seed=i))
+        BotParticipant(base_url, token, bot_operator(operator, seed=i), speed=speed)
         for i, token in enumerate(tokens)
     ]
     started = time.perf_counter()
@@ -124,6 +135,7 @@ def main() -> None:
             "GIVEWAY_PORT": str(port),
             "GIVEWAY_SNAPSHOT_HZ": str(args.hz),
         }
+        warm_up_tokens = make_tokens(url, 1, args)
         baseline_tokens = make_tokens(url, 1, args)
         tokens = make_tokens(url, args.sessions, args)
         log = open(Path(tmp) / "serve.log", "wb")  # noqa: SIM115 - closed below
@@ -135,11 +147,21 @@ def main() -> None:
                 f"server pid {server.pid} on {base_url}, snapshot_hz {args.hz:g}, scenario "
                 f"{args.scenario}, crowd {args.crowd}, {args.seconds:g} s runs"
             )
+            # the first world of a process builds the map's grids: not part of the figures
+            asyncio.run(play(base_url, warm_up_tokens, args.operator, speed=50))
+            cpu = cpu_seconds(server.pid)
             stats, wall = asyncio.run(play(base_url, baseline_tokens, args.operator))
             alone = report("baseline (1 session)", stats, wall, args.hz, verbose=False)
+            cpu_alone, cpu = (cpu_seconds(server.pid) - cpu) / wall, cpu_seconds(server.pid)
             stats, wall = asyncio.run(play(base_url, tokens, args.operator))
             loaded = report(f"{args.sessions} sessions", stats, wall, args.hz, not args.quiet)
+            cpu_loaded = (cpu_seconds(server.pid) - cpu) / wall
             print(f"median frame rate under load / alone: {loaded / alone:.2f}")
+            print(
+                f"server CPU: {cpu_alone:.3f} cores for one session, {cpu_loaded:.2f} cores "
+                f"under load (one process: the GIL caps it near 1); machine load average "
+                f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+            )
         finally:
             server.send_signal(signal.SIGTERM)
             server.wait(timeout=30)

@@ -13,18 +13,17 @@ import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import anyio
 import anyio.to_thread
 
 from sim.features import DecisionRequest
 
+if TYPE_CHECKING:
+    from study.runs import LiveRun
+
 IDLE_EVICT_S = 30 * 60.0  # an unattached run is dropped from memory after this long
-
-
-class Superseded(Exception):
-    """Raised in a connection whose run was taken over by a newer connection."""
 
 
 def snapshot_hash(snapshot: dict[str, Any]) -> str:
@@ -37,12 +36,12 @@ def snapshot_hash(snapshot: dict[str, Any]) -> str:
 class RunHandle:
     """One live run: its ``LiveRun`` and who is driving it.
 
-    Only one connection drives a run at a time (``drive``); a pymunk space is not
+    Only one connection drives a run at a time (:meth:`take_over`); a pymunk space is not
     thread-safe, so every call into the world goes through :meth:`call`, one at a time.
     """
 
     run_id: int
-    live: Any  # study.runs.LiveRun
+    live: LiveRun
     decided_by: str
     announced: DecisionRequest | None = None  # the pending game the client was told about
     map_message: str = ""
@@ -50,10 +49,6 @@ class RunHandle:
     _world_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     _drive_lock: asyncio.Lock = field(default_factory=asyncio.Lock)
     _driver_stop: asyncio.Event | None = None
-
-    @property
-    def world(self) -> Any:
-        return self.live.world
 
     async def call(
         self,
@@ -97,7 +92,7 @@ class RunHandle:
 class LiveRunRegistry:
     """The in-memory registry of live runs (one per app)."""
 
-    def __init__(self, open_run: Callable[[int], Any], simulation_threads: int = 2) -> None:
+    def __init__(self, open_run: Callable[[int], LiveRun], simulation_threads: int = 2) -> None:
         self._open_run = open_run  # run id -> LiveRun (may replay; called in a thread)
         self._handles: dict[int, RunHandle] = {}
         self._opening: dict[int, asyncio.Lock] = {}
@@ -115,9 +110,6 @@ class LiveRunRegistry:
 
     def __len__(self) -> int:
         return len(self._handles)
-
-    def get(self, run_id: int) -> RunHandle | None:
-        return self._handles.get(run_id)
 
     async def handle(self, run_id: int, decided_by: str) -> RunHandle:
         """The run's handle, opening (and replaying) it on first use."""
