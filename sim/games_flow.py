@@ -102,14 +102,22 @@ def start_conflict(world: World, opponents: list[int]) -> None:
 
 
 def next_game(world: World) -> DecisionRequest | None:
-    """After a game: resolve the conflict if (D, D) costs nothing again, else play on."""
+    """After a game: resolve the conflict once its pedestrian's (D, D) costs nothing again.
+
+    A micro-conflict is the robot's with one pedestrian, its principal; others in conflict
+    with the robot at the same time join its games as further opponents (n players) and
+    leave them as they come and go.  When the principal's pair (D, D) game has no social
+    cost left the conflict is resolved; anyone still in conflict starts a new one.
+    """
     conflict = world.conflict
     assert conflict is not None
-    opponents = conflict_candidates(world, exclude=())
-    if not opponents or conflict.games >= world.config.game.max_games:
+    principal = conflict.opponents[0]
+    candidates = conflict_candidates(world, exclude=())
+    if principal not in candidates or conflict.games >= world.config.game.max_games:
         close_conflict(world)
         return None
-    conflict.opponents = opponents
+    others = [pid for pid in candidates if pid != principal]
+    conflict.opponents = [principal, *others][: world.config.game.max_opponents]
     return start_game(world)
 
 

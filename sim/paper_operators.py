@@ -56,7 +56,7 @@ class PaperLikeModel:
     weight_spread: float = 0.35  # log-normal sigma of each participant's weight magnitudes
     bias_mean: float = -0.5
     bias_sd: float = 0.5  # participants differ in assertiveness
-    lapse_range: tuple[float, float] = (0.05, 0.15)  # chance of a random move, per participant
+    lapse_range: tuple[float, float] = (0.08, 0.2)  # chance of a random move, per participant
 
     def __post_init__(self) -> None:
         names = ([n for n, _ in self.scales], [n for n, _ in self.weights])

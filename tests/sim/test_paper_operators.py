@@ -97,7 +97,7 @@ def test_each_informative_feature_pushes_every_participant_the_same_way(name: st
 
 def test_lapse_bounds_the_probability_and_moves_follow_it():
     profile = paper_like_profile(0, seed=0)
-    assert 0.05 <= profile.lapse <= 0.15
+    assert 0.08 <= profile.lapse <= 0.2
     extreme = [features(td=100.0, delta_mission=100.0, ODC=0.0, RCC=0.0, delta_social=0.0)]
     extreme.append(features(td=0.0, delta_mission=0.0, ODC=100.0, RCC=100.0, delta_social=100.0))
     for f in extreme:

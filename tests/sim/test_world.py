@@ -60,10 +60,13 @@ def test_each_game_opponent_has_a_costly_dd_and_features_follow_table_1():
         zones, game = world.config.zones, world.config.game
         values = pair_dd_social(scene, np.array(local), zones, game.tau, game.samples)
         assert (values > 0).all()
-        assert values[0] == values.max()  # the principal has the largest (D, D) social cost
         if event.conflict_index != last_conflict:
             last_conflict, first_game = event.conflict_index, event
             assert event.game_index == 0
+            # The conflict is with the pedestrian of the largest (D, D) social cost ...
+            assert values[0] == values.max()
+        # ... and stays that pedestrian's for all its games.
+        assert event.principal_opponent == first_game.principal_opponent
         # External features are fixed at the start of the conflict.
         for name in ("Nd", "delta_mission", "delta_social", "delta_smax", "td"):
             assert event.features[name] == first_game.features[name]
