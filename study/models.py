@@ -1,7 +1,7 @@
 """The study's tables as SQLAlchemy 2 typed ORM classes.
 
 Tables are created only by the Alembic migrations (``migrations/versions``); a test checks
-that the migrated schema equals this metadata.  Users, jobs and models come later.
+that the migrated schema equals this metadata.  Jobs and models come later.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from sqlalchemy import (
     DateTime,
     Float,
     ForeignKey,
+    Index,
     Integer,
     MetaData,
     String,
@@ -40,6 +41,7 @@ RUN_STATUSES = ("pending", "running", "finished", "aborted")
 RUN_DONE_STATUSES = ("finished", "aborted")
 DECIDED_BY = ("human", "model", "bot")
 LABELS = ("C", "D")
+ROLES = ("experimenter", "admin")
 
 
 def utcnow() -> datetime:
@@ -217,3 +219,57 @@ class Decision(Base):
 _feature_columns = [c.name for c in Decision.__table__.columns if c.name in FEATURE_NAMES]
 if tuple(_feature_columns) != FEATURE_NAMES:  # the columns must follow sim's feature list
     raise RuntimeError(f"decisions feature columns {_feature_columns} != {FEATURE_NAMES}")
+
+
+class User(Base):
+    """An experimenter or an admin; the password is kept only as an argon2id hash."""
+
+    __tablename__ = "users"
+    __table_args__ = (CheckConstraint(_one_of("role", ROLES), name="role"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    email: Mapped[str] = mapped_column(String(320), unique=True)  # stored lower-case
+    password_hash: Mapped[str] = mapped_column(String(255))  # argon2 PHC string
+    role: Mapped[str] = mapped_column(String(16))
+    is_active: Mapped[bool] = mapped_column(default=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    password_changed_at: Mapped[datetime] = mapped_column(default=utcnow)
+    last_login_at: Mapped[datetime | None] = mapped_column()
+
+
+class WebSession(Base):
+    """A logged-in browser: the session cookie's and the CSRF token's sha256, and expiry."""
+
+    __tablename__ = "web_sessions"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 hex
+    csrf_hash: Mapped[str] = mapped_column(String(64))  # sha256 hex
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(index=True)
+
+
+class ApiToken(Base):
+    """A bearer token for scripts, shown once when made; only its sha256 is kept."""
+
+    __tablename__ = "api_tokens"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(100))  # what it is for, e.g. "nightly export"
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)  # sha256 hex
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    expires_at: Mapped[datetime | None] = mapped_column()  # None: until revoked
+    revoked_at: Mapped[datetime | None] = mapped_column()
+
+
+class LoginAttempt(Base):
+    """A failed login, counted per key (sha256 of email and client address) for throttling."""
+
+    __tablename__ = "login_attempts"
+    __table_args__ = (Index("ix_login_attempts_key_failed_at", "key", "failed_at"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    key: Mapped[str] = mapped_column(String(64))  # sha256 hex, never the email itself
+    failed_at: Mapped[datetime] = mapped_column()
