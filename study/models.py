@@ -273,3 +273,59 @@ class LoginAttempt(Base):
     id: Mapped[int] = mapped_column(primary_key=True)
     key: Mapped[str] = mapped_column(String(64))  # sha256 hex, never the email itself
     failed_at: Mapped[datetime] = mapped_column()
+
+
+JOB_KINDS = ("train", "score", "simulate", "agreement")
+JOB_STATUSES = ("queued", "running", "done", "failed", "cancelled")
+JOB_DONE_STATUSES = ("done", "failed", "cancelled")
+
+
+class Job(Base):
+    """Background work run by the task queue's consumer; its state lives here, not in huey.
+
+    queued → running → done | failed | cancelled.  The worker writes ``progress`` (a
+    fraction, never decreasing) and ``message``, and a heartbeat; a cancel request sets
+    ``cancel_requested``, which the task checks between folds, generations and runs.
+    """
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        CheckConstraint(_one_of("kind", JOB_KINDS), name="kind"),
+        CheckConstraint(_one_of("status", JOB_STATUSES), name="status"),
+        CheckConstraint("progress >= 0 AND progress <= 1", name="progress"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    params: Mapped[dict[str, Any]] = mapped_column(default=dict)  # validated, defaults filled
+    status: Mapped[str] = mapped_column(String(16), default="queued", index=True)
+    progress: Mapped[float] = mapped_column(Float, default=0.0)  # fraction done, 0..1
+    message: Mapped[str] = mapped_column(Text, default="")  # e.g. "generation 37/150 · best 0.78"
+    result: Mapped[dict[str, Any] | None] = mapped_column()
+    error: Mapped[str | None] = mapped_column(Text)  # why it failed
+    cancel_requested: Mapped[bool] = mapped_column(default=False)
+    worker_id: Mapped[str | None] = mapped_column(String(200))  # "host:pid" of the consumer
+    worker_pid: Mapped[int | None] = mapped_column(Integer)
+    heartbeat_at: Mapped[datetime | None] = mapped_column()  # last sign of life of the worker
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column()
+    finished_at: Mapped[datetime | None] = mapped_column()
+
+
+class TrainedModel(Base):
+    """A trained decision maker in the registry: its artifact directory and what it scored."""
+
+    __tablename__ = "models"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    learner: Mapped[str] = mapped_column(String(32))  # rf / svm / neat
+    artifact_path: Mapped[str] = mapped_column(Text)  # model.pkl + model.json live here
+    metrics: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    dataset_fingerprint: Mapped[str] = mapped_column(String(64))
+    details: Mapped[dict[str, Any]] = mapped_column(default=dict)  # regime, seed, versions…
+    active: Mapped[bool] = mapped_column(default=False)
+    job_id: Mapped[int | None] = mapped_column(
+        ForeignKey("jobs.id", ondelete="SET NULL"), index=True
+    )
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
