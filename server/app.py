@@ -13,7 +13,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server.live_runs import LiveRunRegistry
-from server.routes import pages, participant, run_socket
+from server.routes import jobs, pages, participant, run_socket
 from server.settings import Settings, get_settings
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -58,6 +58,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(pages.router)
     app.include_router(participant.router)
     app.include_router(run_socket.router)
+    app.include_router(jobs.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     return app
 

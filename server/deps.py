@@ -1,8 +1,9 @@
-"""FastAPI dependencies as ``Annotated`` aliases: settings, database sessions, participants."""
+"""FastAPI dependencies as ``Annotated`` aliases: settings, sessions, participants, jobs."""
 
 from __future__ import annotations
 
 import re
+import threading
 from collections.abc import Iterator
 from typing import Annotated
 
@@ -11,7 +12,8 @@ from sqlalchemy.orm import Session, sessionmaker
 
 import study
 from server.settings import Settings, get_settings
-from study.models import Participant
+from study.models import Participant, User
+from study.queue import JobQueue
 
 # study.participants.new_token() makes 32 URL-safe characters; accept a little latitude.
 TOKEN_RE = re.compile(r"[A-Za-z0-9_-]{16,128}")
@@ -57,3 +59,50 @@ def get_participant(token: str, session: SessionDep) -> Participant:
 
 
 ParticipantDep = Annotated[Participant, Depends(get_participant)]
+
+
+# --- jobs and models (admins) -------------------------------------------------------------
+
+
+def get_job_queue(request: Request) -> JobQueue:
+    """The app's job queue, made from its settings on first use."""
+    state = request.app.state
+    queue: JobQueue | None = getattr(state, "job_queue", None)
+    if queue is None:
+        with _queue_lock:
+            queue = getattr(state, "job_queue", None)
+            if queue is None:
+                from server.consumer import job_queue
+
+                queue = state.job_queue = job_queue(state.settings)
+    return queue
+
+
+_queue_lock = threading.Lock()
+JobQueueDep = Annotated[JobQueue, Depends(get_job_queue)]
+
+
+def require_job_admin(request: Request, session: SessionDep) -> User:
+    """The user behind the request, if allowed to run jobs and activate models.
+
+    The one place the jobs API is guarded.  Today: an API token of a user holding
+    ``manage_jobs`` (admins), sent as ``Authorization: Bearer <token>``; 401 without one,
+    403 for a user without the permission.
+    """
+    from study.accounts import Permission, has_permission
+    from study.tokens import user_for_api_token
+
+    scheme, _, token = request.headers.get("authorization", "").partition(" ")
+    user = user_for_api_token(session, token=token.strip()) if scheme.lower() == "bearer" else None
+    if user is None:
+        raise HTTPException(
+            401,
+            error_detail("not_signed_in", "sign in as an admin (an API token as Bearer)"),
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+    if not has_permission(user, Permission.MANAGE_JOBS):
+        raise HTTPException(403, error_detail("forbidden", "only admins run jobs"))
+    return user
+
+
+JobAdminDep = Annotated[User, Depends(require_job_admin)]

@@ -48,6 +48,9 @@ class Settings(BaseSettings):
     job_stale_after_s: float = Field(
         default=60.0, gt=0, description="s without a heartbeat before a running job is failed"
     )
+    job_progress_interval_s: float = Field(
+        default=0.5, ge=0, description="s between progress writes of a running job"
+    )
 
     @property
     def resolved_database_url(self) -> str:

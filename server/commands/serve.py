@@ -19,6 +19,7 @@ def serve(
     import uvicorn
 
     from server.app import create_app
+    from server.consumer import supervised_consumer
     from server.settings import get_settings
     from study import upgrade
 
@@ -28,14 +29,15 @@ def serve(
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     upgrade(settings.resolved_database_url)  # before listening: a bad database fails here
     typer.echo(f"giveway is serving at {settings.base_url}/ (database migrated)", err=True)
-    uvicorn.run(
-        create_app(settings),
-        host=settings.host,
-        port=settings.port,
-        ws_max_size=WS_MAX_BYTES,
-        log_level="info",
-        access_log=False,
-    )
+    with supervised_consumer(settings):  # the job consumer, a supervised child process
+        uvicorn.run(
+            create_app(settings),
+            host=settings.host,
+            port=settings.port,
+            ws_max_size=WS_MAX_BYTES,
+            log_level="info",
+            access_log=False,
+        )
 
 
 def register(app: typer.Typer) -> None:

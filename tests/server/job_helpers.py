@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -12,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import httpx
 from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -89,3 +91,49 @@ def stop(process: subprocess.Popen[bytes], timeout_s: float = 15.0) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def serve_process(
+    env: dict[str, str], log: Path, timeout_s: float = 60.0
+) -> subprocess.Popen[bytes]:
+    """``giveway serve`` in its own process; returns once it answers ``/api/health``."""
+    full_env = {**os.environ, **env, "PYTHONPATH": str(ROOT)}
+    argv = [sys.executable, "-c", "from server.cli import main; main()", "serve"]
+    with log.open("ab") as out:
+        process = subprocess.Popen(argv, env=full_env, stdout=out, stderr=out, cwd=ROOT)
+    url = f"http://127.0.0.1:{env['GIVEWAY_PORT']}/api/health"
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        assert process.poll() is None, log.read_text()
+        try:
+            if httpx.get(url, timeout=1).status_code == 200:
+                return process
+        except httpx.TransportError:
+            time.sleep(0.2)
+    stop(process)
+    raise AssertionError(f"giveway serve did not start:\n{log.read_text()}")
+
+
+def parent_pid(pid: int) -> int | None:
+    """The parent of process ``pid`` (Linux), None once it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return None
+    fields = stat.rsplit(")", 1)[1].split()
+    return None if fields[0] == "Z" else int(fields[1])
+
+
+def wait_gone(pid: int, timeout_s: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if parent_pid(pid) is None:
+            return True
+        time.sleep(0.1)
+    return False

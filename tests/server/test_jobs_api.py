@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 import signal
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy.orm import Session, sessionmaker
@@ -15,12 +17,17 @@ from sqlalchemy.orm import Session, sessionmaker
 from server.app import create_app
 from server.consumer import ConsumerSupervisor
 from server.settings import Settings
+from study.db import make_engine, make_session_factory
 from tests.server.job_helpers import (
     TINY_RF,
     api_token,
+    free_port,
     generation,
+    parent_pid,
     poll,
+    serve_process,
     stop,
+    wait_gone,
     worker_process,
 )
 from tests.study.recorded import record_bot_study
@@ -42,6 +49,7 @@ def job_settings(database_url: str, tmp_path: Path) -> Settings:
         database_url=database_url,
         job_heartbeat_s=0.2,
         job_stale_after_s=3.0,
+        job_progress_interval_s=0.0,
         embedded_worker=False,
     )
 
@@ -176,7 +184,7 @@ def test_a_lost_worker_is_found_out_by_the_next_consumer(
         "GIVEWAY_DATABASE_URL": job_settings.resolved_database_url,
         "GIVEWAY_DATA_DIR": str(job_settings.data_dir),
         "GIVEWAY_JOB_HEARTBEAT_S": "0.2",
-        "GIVEWAY_JOB_STALE_AFTER_S": "3",
+        "GIVEWAY_JOB_STALE_AFTER_S": "600",  # so it is the dead process that gives it away
     }
     lone = worker_process(env, tmp_path / "lone.log")  # no supervisor watches this one
     try:
@@ -211,3 +219,41 @@ def test_queued_jobs_survive_a_server_restart(job_settings: Settings, tmp_path: 
         with ConsumerSupervisor(job_settings, log_file=tmp_path / "worker.log"):
             done = poll(second, admin, job_id, lambda j: j["status"] not in ("queued", "running"))
         assert done[-1]["status"] == "done", done[-1]["error"]
+
+
+def test_giveway_serve_starts_and_supervises_the_consumer(
+    database_url: str, tmp_path: Path
+) -> None:
+    port = free_port()
+    env = {
+        "GIVEWAY_DATA_DIR": str(tmp_path / "data"),
+        "GIVEWAY_DATABASE_URL": database_url,
+        "GIVEWAY_PORT": str(port),
+        "GIVEWAY_JOB_HEARTBEAT_S": "0.2",
+    }
+    url = f"http://127.0.0.1:{port}"
+    for ending in (signal.SIGTERM, signal.SIGKILL):
+        server = serve_process(env, tmp_path / "serve.log")
+        try:
+            engine = make_engine(database_url)
+            admin = api_token(make_session_factory(engine))
+            engine.dispose()
+            params = {**TINY_RF, "dataset": {"scenario": "nowhere"}}
+            job = httpx.post(
+                f"{url}/api/jobs", json={"kind": "train", "params": params}, headers=admin
+            ).json()
+            deadline = time.monotonic() + 60
+            while (state := httpx.get(f"{url}/api/jobs/{job['id']}", headers=admin).json())[
+                "status"
+            ] in ("queued", "running"):
+                assert time.monotonic() < deadline, state
+                time.sleep(0.1)
+            assert state["status"] == "failed" and "no stored decisions" in state["error"]
+            consumer = int(state["worker"].rsplit(":", 1)[1])
+            assert parent_pid(consumer) == server.pid  # the consumer is serve's child
+            server.send_signal(ending)
+            server.wait(timeout=20)
+            # Stopped or killed, serve leaves no consumer behind.
+            assert wait_gone(consumer), f"consumer {consumer} outlived serve ({ending.name})"
+        finally:
+            stop(server)
