@@ -22,7 +22,12 @@ from study.db import (
 )
 from study.models import Base, Study
 
-TABLES = {"studies", "participants", "runs", "micro_conflicts", "decisions"}
+# Every table of the models, each made by a migration; HEAD is the newest revision file.
+TABLES = set(Base.metadata.tables)
+HEAD = sorted(
+    p.name.split("_")[0]
+    for p in (Path(__file__).parents[2] / "migrations" / "versions").glob("[0-9]*.py")
+)[-1]
 
 
 def _tables(url: str) -> set[str]:
@@ -36,7 +41,7 @@ def _tables(url: str) -> set[str]:
 def test_upgrade_from_empty_builds_every_table_as_the_models_say(db_url: str) -> None:
     assert _tables(db_url) == set()
     upgrade(db_url)
-    assert current_revision(db_url) == "0001"
+    assert current_revision(db_url) == HEAD
     assert _tables(db_url) == TABLES
     engine = make_engine(db_url)
     try:
@@ -56,7 +61,7 @@ def test_upgrade_twice_is_a_no_op_and_keeps_data(db_url: str) -> None:
         session.add(Study(name="kept", scenario_order=["a"], runs_per_scenario=1, practice=False))
         session.commit()
     upgrade(db_url)
-    assert current_revision(db_url) == "0001"
+    assert current_revision(db_url) == HEAD
     with make_session_factory(engine)() as session:
         assert [s.name for s in session.query(Study)] == ["kept"]
     engine.dispose()
