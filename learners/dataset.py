@@ -86,10 +86,19 @@ def load_decisions(
     meta = pd.DataFrame(index=frame.index)
     for name in CONTEXT_COLUMNS:
         column = frame[name] if name in frame.columns else pd.Series(pd.NA, index=frame.index)
-        if name in _TEXT_CONTEXT:
-            column = column.astype("string").fillna("").str.strip()
-        meta[name] = column
+        meta[name] = _as_text(column) if name in _TEXT_CONTEXT else column
     return X, y, meta
+
+
+def _as_text(column: pd.Series) -> pd.Series:
+    """Text ids; whole numbers without ".0" (a frame with gaps holds ints as floats)."""
+    if pd.api.types.is_numeric_dtype(column.dtype) and not pd.api.types.is_bool_dtype(column.dtype):
+        numbers = pd.to_numeric(column, errors="coerce")
+        whole = numbers.notna() & (numbers % 1 == 0)
+        text = column.astype("string")
+        text[whole] = numbers[whole].astype("int64").astype("string")
+        return text.fillna("").str.strip()
+    return column.astype("string").fillna("").str.strip()
 
 
 def fingerprint(X: pd.DataFrame, y: NDArray[np.str_], meta: pd.DataFrame | None = None) -> str:

@@ -50,6 +50,17 @@ def test_context_columns_may_be_absent_or_empty(tmp_path: Path) -> None:
     assert meta["reaction_time_ms"].isna().all()
 
 
+def test_numeric_ids_read_as_text_whatever_the_source(tmp_path: Path) -> None:
+    # A frame built from database rows holds ids with gaps as floats (1.0, NaN).
+    frame = synthetic_decisions(4).assign(participant=[1, 2, None, 4], study=3)
+    _, _, meta = load_decisions(frame)
+    assert meta["participant"].tolist() == ["1", "2", "", "4"]
+    assert meta["study"].tolist() == ["3"] * 4
+    path = tmp_path / "d.csv"
+    frame.assign(participant=["1", "2", "", "4"]).to_csv(path, index=False)
+    assert fingerprint(*load_decisions(path)) == fingerprint(*load_decisions(frame))
+
+
 def test_missing_columns_are_named() -> None:
     frame = synthetic_decisions(5).drop(columns=["td", "ODC", "label"])
     with pytest.raises(ValueError, match="missing columns: ODC, td, label"):
