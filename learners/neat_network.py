@@ -1,0 +1,302 @@
+"""Vectorised forward passes for neat-python feed-forward genomes.
+
+``compile_genome`` turns one genome into topologically ordered layers, each one matrix
+product over every row of the dataset (used to predict with the champion);
+``evaluate_population`` evaluates a whole population at once as one graph (the fitness
+function).  Both follow ``neat.nn.FeedForwardNetwork``: only enabled connections count,
+a node without incoming connections outputs ``activation(bias)``, and a node's value is
+``activation(bias + response * sum(w * x))`` with neat-python's activation constants.
+They equal its ``activate`` to ~1e-14 (the sums are merely added in another order).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def sigmoid(z: FloatArray) -> FloatArray:
+    """neat-python's sigmoid: ``1 / (1 + exp(-5z))`` with ``5z`` clamped to [-60, 60].
+
+    Computed in place on a fresh array (``-clamp(5z) == clamp(-5z)`` exactly).
+    """
+    out = np.multiply(z, -5.0)
+    np.clip(out, -60.0, 60.0, out=out)
+    np.exp(out, out=out)
+    out += 1.0
+    return np.reciprocal(out, out=out)
+
+
+def _tanh(z: FloatArray) -> FloatArray:
+    return np.tanh(np.clip(2.5 * z, -60.0, 60.0))
+
+
+def _relu(z: FloatArray) -> FloatArray:
+    return np.where(z > 0.0, z, 0.0)
+
+
+def _identity(z: FloatArray) -> FloatArray:
+    return z
+
+
+def _clamped(z: FloatArray) -> FloatArray:
+    return np.clip(z, -1.0, 1.0)
+
+
+# neat-python's activation functions, vectorised (its activations.py, same constants).
+ACTIVATIONS: dict[str, Callable[[FloatArray], FloatArray]] = {
+    "sigmoid": sigmoid,
+    "tanh": _tanh,
+    "relu": _relu,
+    "identity": _identity,
+    "clamped": _clamped,
+}
+
+
+@dataclass(frozen=True)
+class Layer:
+    """Nodes that depend only on the inputs and on earlier layers."""
+
+    fan_in: int  # reads the first fan_in columns of the value matrix
+    weights: FloatArray  # (fan_in, width)
+    bias: FloatArray  # (width,)
+    response: FloatArray  # (width,)
+    activation: str
+
+
+@dataclass(frozen=True)
+class LayeredNetwork:
+    """A genome compiled to matrix layers; ``activate`` evaluates many rows at once."""
+
+    n_inputs: int
+    layers: tuple[Layer, ...]
+    output_columns: tuple[int, ...]  # value-matrix column of each output node
+
+    @property
+    def n_columns(self) -> int:
+        return self.n_inputs + sum(layer.weights.shape[1] for layer in self.layers)
+
+    def activate(self, X: FloatArray) -> FloatArray:
+        """Outputs for every row of ``X`` (rows, n_inputs): an array (rows, n_outputs)."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_inputs:
+            raise ValueError(f"expected an array of shape (rows, {self.n_inputs}), got {X.shape}")
+        values = np.empty((X.shape[0], self.n_columns))
+        values[:, : self.n_inputs] = X
+        column = self.n_inputs
+        for layer in self.layers:
+            width = layer.weights.shape[1]
+            z = values[:, : layer.fan_in] @ layer.weights
+            values[:, column : column + width] = ACTIVATIONS[layer.activation](
+                layer.bias + layer.response * z
+            )
+            column += width
+        return values[:, list(self.output_columns)]
+
+
+def _incoming(genome: Any) -> dict[int, list[tuple[int, float]]]:
+    incoming: dict[int, list[tuple[int, float]]] = {}
+    for (source, target), gene in genome.connections.items():
+        if gene.enabled:
+            incoming.setdefault(target, []).append((source, gene.weight))
+    return incoming
+
+
+def _depths(
+    incoming: dict[int, list[tuple[int, float]]], inputs: set[int], outputs: Sequence[int]
+) -> dict[int, int]:
+    """Depth of every node the outputs need (inputs 0; a node 1 + its deepest source)."""
+    depth: dict[int, int] = dict.fromkeys(inputs, 0)
+    on_path: set[int] = set()
+    for output in outputs:
+        stack = [output]
+        while stack:
+            node = stack[-1]
+            if node in depth:
+                stack.pop()
+                continue
+            pending = [s for s, _ in incoming.get(node, ()) if s not in depth]
+            if pending:
+                if node in on_path:
+                    raise ValueError(f"genome has a cycle through node {node}")
+                on_path.add(node)
+                stack.extend(pending)
+                continue
+            on_path.discard(node)
+            depth[node] = 1 + max((depth[s] for s, _ in incoming.get(node, ())), default=0)
+            stack.pop()
+    return depth
+
+
+def compile_genome(genome: Any, genome_config: Any) -> LayeredNetwork:
+    """Compile a feed-forward neat-python genome (e.g. ``DefaultGenome``) to layers."""
+    input_keys: list[int] = genome_config.input_keys
+    output_keys: list[int] = genome_config.output_keys
+    incoming = _incoming(genome)
+    depth = _depths(incoming, set(input_keys), output_keys)
+    n_inputs = len(input_keys)
+    column = {key: i for i, key in enumerate(input_keys)}
+    by_depth: dict[int, list[int]] = {}
+    for node, d in depth.items():
+        if d > 0:
+            by_depth.setdefault(d, []).append(node)
+    layers: list[Layer] = []
+    for d in sorted(by_depth):
+        nodes = sorted(by_depth[d])
+        # Nodes of one layer may use different activations; split into one layer each.
+        for activation in sorted({genome.nodes[n].activation for n in nodes}):
+            group = [n for n in nodes if genome.nodes[n].activation == activation]
+            fan_in = len(column)
+            if activation not in ACTIVATIONS:
+                raise NotImplementedError(f"activation {activation!r} is not vectorised")
+            rows: list[int] = []
+            cols: list[int] = []
+            values: list[float] = []
+            for j, node in enumerate(group):
+                gene = genome.nodes[node]
+                if gene.aggregation != "sum":
+                    raise NotImplementedError(f"aggregation {gene.aggregation!r} is not vectorised")
+                for source, weight in incoming.get(node, ()):
+                    rows.append(column[source])
+                    cols.append(j)
+                    values.append(weight)
+            weights = np.zeros((fan_in, len(group)))
+            weights[rows, cols] = values  # (source, target) pairs are unique
+            layers.append(
+                Layer(
+                    fan_in=fan_in,
+                    weights=weights,
+                    bias=np.array([genome.nodes[n].bias for n in group], dtype=np.float64),
+                    response=np.array([genome.nodes[n].response for n in group], dtype=np.float64),
+                    activation=activation,
+                )
+            )
+            for node in group:
+                column[node] = len(column)
+    return LayeredNetwork(
+        n_inputs=n_inputs,
+        layers=tuple(layers),
+        output_columns=tuple(column[k] for k in output_keys),
+    )
+
+
+GENOMES_PER_PASS = 100  # ~1.5x faster than one pass over 500 genomes (cache)
+
+
+@dataclass
+class _PopulationGraph:
+    """Every genome's nodes and enabled connections, numbered into one graph."""
+
+    bias: list[float]
+    response: list[float]
+    activation: list[str]
+    outputs: list[int]  # node of each genome's first output
+    input_edges: tuple[list[int], list[int], list[float]]  # (input column, node, weight)
+    node_edges: tuple[list[int], list[int], list[float]]  # (node, node, weight)
+
+
+def _population_graph(genomes: list[Any], genome_config: Any) -> _PopulationGraph:
+    inputs = {key: i for i, key in enumerate(genome_config.input_keys)}
+    output = genome_config.output_keys[0]
+    graph = _PopulationGraph([], [], [], [], ([], [], []), ([], [], []))
+    in_src, in_dst, in_w = graph.input_edges
+    node_src, node_dst, node_w = graph.node_edges
+    for genome in genomes:
+        ids: dict[int, int] = {}
+        for key, node in genome.nodes.items():
+            if node.aggregation != "sum":
+                raise NotImplementedError(f"aggregation {node.aggregation!r} is not vectorised")
+            ids[key] = len(graph.bias)
+            graph.bias.append(node.bias)
+            graph.response.append(node.response)
+            graph.activation.append(node.activation)
+        graph.outputs.append(ids[output])
+        for (source, target), gene in genome.connections.items():
+            if not gene.enabled:
+                continue
+            column = inputs.get(source)
+            if column is None:
+                node_src.append(ids[source])
+                node_dst.append(ids[target])
+                node_w.append(gene.weight)
+            else:
+                in_src.append(column)
+                in_dst.append(ids[target])
+                in_w.append(gene.weight)
+    return graph
+
+
+def _levels(n_nodes: int, sources: NDArray[np.intp], targets: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Longest-path depth of every node (1 = reads only inputs, or nothing)."""
+    level = np.ones(n_nodes, dtype=np.intp)
+    for _ in range(n_nodes + 1):
+        relaxed = level.copy()
+        np.maximum.at(relaxed, targets, level[sources] + 1)
+        if np.array_equal(relaxed, level):
+            return level
+        level = relaxed
+    raise ValueError("a genome has a cycle")
+
+
+def evaluate_population(genomes: Iterable[Any], genome_config: Any, X: FloatArray) -> FloatArray:
+    """First output of every genome on every row: an array (n_genomes, rows).
+
+    The whole population is evaluated as one graph: every node reading the inputs gets
+    its input sum from one matrix product ``X @ W`` over all genomes at once; then, depth
+    by depth, the sums over links from hidden nodes are added and the nodes activated.
+    Nodes the outputs do not need are computed too, which cannot change an output.
+    Genomes go in passes of ``GENOMES_PER_PASS`` so the value matrix stays in cache.  The
+    products are small: run it with BLAS limited to one thread
+    (``threadpoolctl.threadpool_limits(1, "blas")``, as ``NEATClassifier.fit`` does).
+    """
+    X = np.asarray(X, dtype=np.float64)
+    genomes = list(genomes)
+    X_t = np.ascontiguousarray(X.T)  # keeps OpenBLAS on its fast path for the small product
+    chunks = [
+        _evaluate_graph(_population_graph(genomes[i : i + GENOMES_PER_PASS], genome_config), X_t)
+        for i in range(0, len(genomes), GENOMES_PER_PASS)
+    ]
+    return np.concatenate(chunks) if chunks else np.empty((0, X.shape[0]))
+
+
+def _evaluate_graph(graph: _PopulationGraph, X_t: FloatArray) -> FloatArray:
+    n_nodes = len(graph.bias)
+    in_src, in_dst, in_w = graph.input_edges
+    weights = np.zeros((n_nodes, X_t.shape[0]))
+    weights[in_dst, in_src] = in_w  # (node, input) pairs are unique
+    input_sum = weights @ X_t  # (nodes, rows): a node's values are one contiguous row
+    sources = np.asarray(graph.node_edges[0], dtype=np.intp)
+    targets = np.asarray(graph.node_edges[1], dtype=np.intp)
+    link_weights = np.asarray(graph.node_edges[2], dtype=np.float64)
+    level = _levels(n_nodes, sources, targets)
+    order = np.argsort(targets, kind="stable")
+    sources, targets, link_weights = sources[order], targets[order], link_weights[order]
+    bias = np.asarray(graph.bias, dtype=np.float64)[:, None]
+    response = np.asarray(graph.response, dtype=np.float64)[:, None]
+    activation = np.asarray(graph.activation)
+    values = np.empty((n_nodes, X_t.shape[1]))
+    target_level = level[targets]
+    for depth in range(1, int(level.max(initial=1)) + 1):
+        nodes = np.flatnonzero(level == depth)
+        z = input_sum[nodes]
+        links = np.flatnonzero(target_level == depth)
+        if len(links):
+            contributions = values[sources[links]] * link_weights[links, None]
+            linked, starts = np.unique(targets[links], return_index=True)
+            z[np.searchsorted(nodes, linked)] += np.add.reduceat(contributions, starts, axis=0)
+        for name in np.unique(activation[nodes]):
+            if name not in ACTIVATIONS:
+                raise NotImplementedError(f"activation {name!r} is not vectorised")
+            chosen = activation[nodes] == name
+            cols = nodes[chosen]
+            net_input = z[chosen]
+            net_input *= response[cols]
+            net_input += bias[cols]
+            values[cols] = ACTIVATIONS[name](net_input)
+    return values[graph.outputs]
