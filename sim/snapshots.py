@@ -37,25 +37,47 @@ def zones_of(world: World, vx: float, vy: float) -> dict[str, Any]:
     }
 
 
+def pedestrian_views(world: World) -> list[dict[str, Any]]:
+    """Every pedestrian as drawn; built from rounded arrays (this runs 20–30 times a second)."""
+    z = world.config.zones
+    peds = world.state[1:]
+    speed = np.hypot(peds[:, 2], peds[:, 3])
+    rows = np.round(peds, 4).tolist()
+    headings = np.round(world.crowd.heading, 4).tolist()
+    cone_radius = np.round(z.cone_time * speed, 4).tolist()
+    moving = (speed > z.cone_min_speed).tolist()
+    dwelling = (world.crowd.state == DWELLING).tolist()
+    personal, social, half = _r(z.personal_distance), _r(z.social_distance), _r(z.cone_half_angle)
+    radius = world.config.crowd.radius
+    return [
+        {
+            "id": pid,
+            "x": x,
+            "y": y,
+            "heading": h,
+            "vx": vx,
+            "vy": vy,
+            "radius": radius,
+            "dwelling": dw,
+            "zones": {
+                "personal": personal,
+                "social": social,
+                "rear_factor": z.rear_factor,
+                "cone": {"radius": cr, "half_angle": half} if mv else None,
+            },
+        }
+        for pid, (x, y, vx, vy), h, cr, mv, dw in zip(
+            world.crowd.ids.tolist(), rows, headings, cone_radius, moving, dwelling, strict=True
+        )
+    ]
+
+
 def snapshot(world: World) -> dict[str, Any]:
     cfg = world.config
     rx, ry, rvx, rvy = (float(v) for v in world.state[0])
     if world.robot_move == "C":
         rvx = rvy = 0.0
-    pedestrians = [
-        {
-            "id": int(world.crowd.ids[k]),
-            "x": _r(x),
-            "y": _r(y),
-            "heading": _r(world.crowd.heading[k]),
-            "vx": _r(vx),
-            "vy": _r(vy),
-            "radius": cfg.crowd.radius,
-            "dwelling": bool(world.crowd.state[k] == DWELLING),
-            "zones": zones_of(world, vx, vy),
-        }
-        for k, (x, y, vx, vy) in enumerate(world.state[1:])
-    ]
+    pedestrians = pedestrian_views(world)
     conflict = world.conflict
     return {
         "t": _r(world.time),
