@@ -24,13 +24,20 @@ FloatArray = NDArray[np.float64]
 def sigmoid(z: FloatArray) -> FloatArray:
     """neat-python's sigmoid: ``1 / (1 + exp(-5z))`` with ``5z`` clamped to [-60, 60].
 
-    Computed in place on a fresh array (``-clamp(5z) == clamp(-5z)`` exactly).
+    (Computed as ``1 / (1 + exp(clamp(-5z)))``: ``-clamp(5z) == clamp(-5z)`` exactly.)
     """
-    out = np.multiply(z, -5.0)
-    np.clip(out, -60.0, 60.0, out=out)
-    np.exp(out, out=out)
-    out += 1.0
-    return np.reciprocal(out, out=out)
+    out = np.array(z, dtype=np.float64)
+    _sigmoid_in_place(out)
+    return out
+
+
+def _sigmoid_in_place(z: FloatArray) -> None:
+    """:func:`sigmoid`, overwriting ``z``."""
+    z *= -5.0
+    np.clip(z, -60.0, 60.0, out=z)
+    np.exp(z, out=z)
+    z += 1.0
+    np.reciprocal(z, out=z)
 
 
 def _tanh(z: FloatArray) -> FloatArray:
@@ -267,36 +274,48 @@ def evaluate_population(genomes: Iterable[Any], genome_config: Any, X: FloatArra
 
 def _evaluate_graph(graph: _PopulationGraph, X_t: FloatArray) -> FloatArray:
     n_nodes = len(graph.bias)
-    in_src, in_dst, in_w = graph.input_edges
-    weights = np.zeros((n_nodes, X_t.shape[0]))
-    weights[in_dst, in_src] = in_w  # (node, input) pairs are unique
-    input_sum = weights @ X_t  # (nodes, rows): a node's values are one contiguous row
     sources = np.asarray(graph.node_edges[0], dtype=np.intp)
     targets = np.asarray(graph.node_edges[1], dtype=np.intp)
-    link_weights = np.asarray(graph.node_edges[2], dtype=np.float64)
     level = _levels(n_nodes, sources, targets)
+    # Renumber nodes by depth, so that each depth is a contiguous block of rows.
+    by_level = np.argsort(level, kind="stable")
+    position = np.empty(n_nodes, dtype=np.intp)
+    position[by_level] = np.arange(n_nodes)
+    n_levels = int(level.max(initial=1))
+    bounds = np.searchsorted(level[by_level], np.arange(1, n_levels + 2))
+
+    in_src, in_dst, in_w = graph.input_edges
+    weights = np.zeros((n_nodes, X_t.shape[0]))
+    weights[position[np.asarray(in_dst, dtype=np.intp)], in_src] = in_w  # pairs are unique
+    # values[node] is one contiguous row; it holds the node's input sum until activated.
+    values = weights @ X_t
+
+    sources, targets = position[sources], position[targets]
     order = np.argsort(targets, kind="stable")
-    sources, targets, link_weights = sources[order], targets[order], link_weights[order]
-    bias = np.asarray(graph.bias, dtype=np.float64)[:, None]
-    response = np.asarray(graph.response, dtype=np.float64)[:, None]
-    activation = np.asarray(graph.activation)
-    values = np.empty((n_nodes, X_t.shape[1]))
-    target_level = level[targets]
-    for depth in range(1, int(level.max(initial=1)) + 1):
-        nodes = np.flatnonzero(level == depth)
-        z = input_sum[nodes]
-        links = np.flatnonzero(target_level == depth)
-        if len(links):
-            contributions = values[sources[links]] * link_weights[links, None]
-            linked, starts = np.unique(targets[links], return_index=True)
-            z[np.searchsorted(nodes, linked)] += np.add.reduceat(contributions, starts, axis=0)
-        for name in np.unique(activation[nodes]):
+    sources, targets = sources[order], targets[order]
+    link_weights = np.asarray(graph.node_edges[2], dtype=np.float64)[order, None]
+    link_bounds = np.searchsorted(targets, bounds)
+    bias = np.asarray(graph.bias, dtype=np.float64)[by_level, None]
+    response = np.asarray(graph.response, dtype=np.float64)[by_level, None]
+    activation = np.asarray(graph.activation)[by_level]
+    for depth in range(n_levels):
+        start, stop = bounds[depth], bounds[depth + 1]
+        z = values[start:stop]  # a view: activated in place
+        first, last = link_bounds[depth], link_bounds[depth + 1]
+        if last > first:
+            linked = targets[first:last]
+            contributions = values[sources[first:last]] * link_weights[first:last]
+            starts = np.flatnonzero(np.r_[True, linked[1:] != linked[:-1]])
+            z[linked[starts] - start] += np.add.reduceat(contributions, starts, axis=0)
+        z *= response[start:stop]
+        z += bias[start:stop]
+        names = activation[start:stop]
+        if (names == "sigmoid").all():
+            _sigmoid_in_place(z)
+            continue
+        for name in np.unique(names):
             if name not in ACTIVATIONS:
                 raise NotImplementedError(f"activation {name!r} is not vectorised")
-            chosen = activation[nodes] == name
-            cols = nodes[chosen]
-            net_input = z[chosen]
-            net_input *= response[cols]
-            net_input += bias[cols]
-            values[cols] = ACTIVATIONS[name](net_input)
-    return values[graph.outputs]
+            rows = np.flatnonzero(names == name)
+            z[rows] = ACTIVATIONS[name](z[rows])
+    return values[position[graph.outputs]]
