@@ -2,20 +2,22 @@
 
 Each operator decides from the five features the paper found informative (§4.1.2: td,
 delta_mission, ODC, RCC, delta_social) and ignores the other eight.  Its choice is a
-noisy logistic rule on saturated features::
+noisy logistic rule on log-scaled features::
 
-    phi(x) = x / (x + scale)                       # each feature squashed into [0, 1)
+    phi(x) = log(1 + x / scale)                    # costs and delays span decades
     z      = bias + sum_k weight_k * phi(x_k)      # > 0 leans towards D
     P(D)   = lapse / 2 + (1 - lapse) * sigmoid(z)
 
 and the move is drawn from P(D) with the operator's own generator.  The signs: the later
-the robot already is (td, delta_mission), the more it keeps going (D); the more the
-pedestrian would pay for stepping aside (ODC, its cost when the robot plays D and it
-plays C), the worse the conflict looks (delta_social) and the more the robot already
-pays standing still (RCC, the cost of (C, C), which in this simulation is mostly the
-social cost of being inside the pedestrian's space), the more it gives way (C).
-Weights, bias (assertiveness) and lapse rate differ per participant, drawn from
-``(seed, participant)``.  docs/reproduce.md explains the choices.
+the robot already is (td, delta_mission) and the dearer waiting is for it (RCC, its cost
+of (C, C): under the paper's reading that operators assumed dove opponents, RCC is what
+giving way costs), the more it keeps going (D); the more the pedestrian would pay for
+stepping aside (ODC, its cost when the robot plays D and it plays C: a pedestrian who
+would pay much is unlikely to yield, and forcing it is rude) and the worse the conflict
+looks (delta_social), the more it gives way (C).  phi does not saturate, so lateness
+keeps pushing towards D; on an urgent mission delta_mission and RCC grow exponentially
+with the delay and soon outweigh any conflict.  Weights, bias
+(assertiveness) and lapse rate differ per participant, drawn from ``(seed, participant)``.
 
 This is a stand-in for data, not a model of people (see docs/reproduce.md).
 """
@@ -37,7 +39,7 @@ UNINFORMATIVE: tuple[str, ...] = ("Nd", "RCD", "RDD", "OCD", "delta_smax")
 class PaperLikeModel:
     """The population the participants are drawn from (defaults tuned to ~75 % learnable)."""
 
-    # Saturation scale per feature, in the feature's unit: phi(scale) = 0.5.
+    # Scale per feature, in the feature's unit: phi(scale) = log 2.
     scales: tuple[tuple[str, float], ...] = (
         ("td", 5.0),  # s
         ("delta_mission", 5.0),  # mission cost (1 per s when non-urgent)
@@ -47,16 +49,16 @@ class PaperLikeModel:
     )
     # Mean weight per feature on phi; the sign is the direction (+ towards D).
     weights: tuple[tuple[str, float], ...] = (
-        ("td", 8.0),
-        ("delta_mission", 6.0),
-        ("ODC", -6.0),
-        ("RCC", -6.0),
-        ("delta_social", -6.0),
+        ("td", 3.0),
+        ("delta_mission", 2.0),
+        ("ODC", -3.0),
+        ("RCC", 3.0),
+        ("delta_social", -3.0),
     )
     weight_spread: float = 0.35  # log-normal sigma of each participant's weight magnitudes
-    bias_mean: float = -0.5
+    bias_mean: float = -2.4
     bias_sd: float = 0.5  # participants differ in assertiveness
-    lapse_range: tuple[float, float] = (0.08, 0.2)  # chance of a random move, per participant
+    lapse_range: tuple[float, float] = (0.05, 0.15)  # chance of a random move, per participant
 
     def __post_init__(self) -> None:
         names = ([n for n, _ in self.scales], [n for n, _ in self.weights])
@@ -87,7 +89,7 @@ class PaperLikeProfile:
         z = self.bias
         for (name, weight), (_, scale) in zip(self.weights, self.scales, strict=True):
             x = max(float(features[name]), 0.0)  # costs and delays are never negative
-            z += weight * x / (x + scale)
+            z += weight * math.log1p(x / scale)
         return z
 
     def p_defect(self, features: dict[str, float]) -> float:

@@ -83,7 +83,7 @@ def test_other_features_do_not_change_the_choice(name: str):
 
 @pytest.mark.parametrize(
     ("name", "direction"),
-    [("td", 1), ("delta_mission", 1), ("ODC", -1), ("RCC", -1), ("delta_social", -1)],
+    [("td", 1), ("delta_mission", 1), ("ODC", -1), ("RCC", 1), ("delta_social", -1)],
 )
 def test_each_informative_feature_pushes_every_participant_the_same_way(name: str, direction: int):
     for participant in range(12):
@@ -95,11 +95,20 @@ def test_each_informative_feature_pushes_every_participant_the_same_way(name: st
         assert direction * (p_high - p_low) >= 0.0
 
 
+def test_urgent_lateness_wins_over_a_bad_conflict():
+    # Two minutes late on an urgent mission (T = 20 s): M = 20 (e^6 - 1), waiting ~e^6 per s.
+    stuck = features(td=120.0, delta_mission=8000.0, ODC=50.0, RCC=400.0, delta_social=50.0)
+    for participant in range(12):
+        profile = paper_like_profile(participant, seed=0)
+        assert profile.p_defect(stuck) > 0.5
+        assert profile.p_defect(features(td=0.0, delta_mission=0.0)) < profile.p_defect(stuck)
+
+
 def test_lapse_bounds_the_probability_and_moves_follow_it():
     profile = paper_like_profile(0, seed=0)
-    assert 0.08 <= profile.lapse <= 0.2
-    extreme = [features(td=100.0, delta_mission=100.0, ODC=0.0, RCC=0.0, delta_social=0.0)]
-    extreme.append(features(td=0.0, delta_mission=0.0, ODC=100.0, RCC=100.0, delta_social=100.0))
+    assert 0.05 <= profile.lapse <= 0.15
+    extreme = [features(td=1e4, delta_mission=1e6, ODC=0.0, RCC=1e6, delta_social=0.0)]
+    extreme.append(features(td=0.0, delta_mission=0.0, ODC=1e4, RCC=0.0, delta_social=1e4))
     for f in extreme:
         assert profile.lapse / 2 - 1e-12 <= profile.p_defect(f) <= 1 - profile.lapse / 2 + 1e-12
     op = paper_like_operator(0, seed=0, stream=9)
