@@ -11,7 +11,7 @@ import csv
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TextIO
 
-from sqlalchemy import and_, or_, select
+from sqlalchemy import Row, select, tuple_
 from sqlalchemy.orm import Session
 
 from sim.features import CONTEXT_COLUMNS, FEATURE_NAMES
@@ -36,6 +36,8 @@ _SELECTED = (
     Decision.operator,
     Decision.decision_index,  # the keyset cursor, not exported
 )
+if tuple(c.name for c in _SELECTED[:-1]) != EXPORT_COLUMNS:  # rows are zipped with the names
+    raise RuntimeError("the export query's columns do not follow EXPORT_COLUMNS")
 
 
 def decision_rows(
@@ -49,6 +51,40 @@ def decision_rows(
     batch: int = 5000,
 ) -> Iterator[dict[str, Any]]:
     """Yield one dict per stored decision matching the filters, keys ``EXPORT_COLUMNS``."""
+    pages = _pages(session, study_id, scenario, participant_id, decided_by, include_practice, batch)
+    for rows in pages:
+        for row in rows:
+            yield dict(zip(EXPORT_COLUMNS, row, strict=False))  # drops the cursor column
+
+
+def decision_columns(
+    session: Session,
+    *,
+    study_id: int | None = None,
+    scenario: str | None = None,
+    participant_id: int | None = None,
+    decided_by: str | None = None,
+    include_practice: bool = False,
+    batch: int = 10_000,
+) -> Iterator[list[tuple[Any, ...]]]:
+    """The rows of :func:`decision_rows`, column-wise: one list per page of up to ``batch``
+    rows, holding a tuple of values per column of ``EXPORT_COLUMNS`` (for columnar writers,
+    which then skip building a dict per row)."""
+    pages = _pages(session, study_id, scenario, participant_id, decided_by, include_practice, batch)
+    for rows in pages:
+        yield list(zip(*rows, strict=True))[: len(EXPORT_COLUMNS)]
+
+
+def _pages(
+    session: Session,
+    study_id: int | None,
+    scenario: str | None,
+    participant_id: int | None,
+    decided_by: str | None,
+    include_practice: bool,
+    batch: int,
+) -> Iterator[Sequence[Row[Any]]]:
+    """Non-empty pages of result rows (``_SELECTED``), in (run, decision) order."""
     if batch < 1:
         raise ValueError(f"batch must be >= 1, got {batch}")
     query = select(*_SELECTED).join(Run, Run.id == Decision.run_id)
@@ -63,23 +99,20 @@ def decision_rows(
     if not include_practice:
         query = query.where(Run.is_practice.is_(False))
     query = query.order_by(Decision.run_id, Decision.decision_index).limit(batch)
+    # Core execution and row values: the ORM's per-row work and an OR-shaped keyset (which
+    # SQLite answers by scanning the index from the start, quadratic overall) cost 4x.
+    execute = session.connection().execute
     cursor: tuple[int, int] | None = None
     while True:
         page = query
         if cursor is not None:
-            run_id, index = cursor
-            page = query.where(
-                or_(
-                    Decision.run_id > run_id,
-                    and_(Decision.run_id == run_id, Decision.decision_index > index),
-                )
-            )
-        rows = session.execute(page).mappings().all()
-        for row in rows:
-            yield {column: row[column] for column in EXPORT_COLUMNS}
+            page = query.where(tuple_(Decision.run_id, Decision.decision_index) > tuple_(*cursor))
+        rows = execute(page).all()
+        if rows:
+            yield rows
         if len(rows) < batch:
             return
-        cursor = (rows[-1]["run"], rows[-1]["decision_index"])
+        cursor = (rows[-1].run, rows[-1].decision_index)
 
 
 def write_csv(

@@ -17,16 +17,15 @@ from study import (
     StudyError,
     create_participants,
     create_study,
-    decision_rows,
     list_studies,
     make_engine,
     make_session_factory,
     upgrade,
-    write_csv,
 )
+from study.export_formats import FORMATS, write_decisions
 from study.studies import get_study
 
-EXPORT_FORMATS = ("csv",)
+EXPORT_FORMATS = FORMATS
 
 
 @contextmanager
@@ -129,14 +128,17 @@ def list_command() -> None:
 
 def export(
     study: Annotated[int | None, typer.Option(help="study id (default: all studies)")] = None,
-    format: Annotated[str, typer.Option("--format", help="csv")] = "csv",
+    format: Annotated[str, typer.Option("--format", help=" | ".join(EXPORT_FORMATS))] = "csv",
     out: Annotated[str, typer.Option(help="output file, '-' for standard output")] = "-",
     scenario: Annotated[str | None, typer.Option(help="only this scenario")] = None,
     participant: Annotated[int | None, typer.Option(help="only this participant id")] = None,
     decided_by: Annotated[str | None, typer.Option(help="human, model or bot")] = None,
     include_practice: Annotated[bool, typer.Option(help="include practice runs")] = False,
 ) -> None:
-    """Export the recorded decisions (13 features, label, context), one row each."""
+    """Export the recorded decisions (13 features, label, context), one row each.
+
+    Columns and units: docs/data-dictionary.md.
+    """
     if format not in EXPORT_FORMATS:
         raise typer.BadParameter(
             f"{format!r} is not one of {', '.join(EXPORT_FORMATS)}", param_hint="--format"
@@ -144,19 +146,16 @@ def export(
     with _session() as session:
         if study is not None:
             get_study(session, study_id=study)  # a clear error for an unknown id
-        rows = decision_rows(
+        count = write_decisions(
             session,
+            format,
+            sys.stdout.buffer if out == "-" else out,
             study_id=study,
             scenario=scenario,
             participant_id=participant,
             decided_by=decided_by,
             include_practice=include_practice,
         )
-        if out == "-":
-            count = write_csv(rows, sys.stdout)
-        else:
-            with open(out, "w", newline="", encoding="utf-8") as file:
-                count = write_csv(rows, file)
         typer.echo(f"wrote {count} decision row(s) to {out}", err=True)
 
 
