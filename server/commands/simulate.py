@@ -68,11 +68,11 @@ def summary_table(results: list[dict[str, Any]]) -> Table:
     for column in (
         "seed",
         "outcome",
-        "mission time s",
+        "time s",
         "delay s",
         "conflicts",
-        "games/conflict (median)",
-        "social cost",
+        "games",
+        "social",
         "contacts",
         "decisions",
     ):
@@ -125,6 +125,7 @@ def simulate(
             all_rows.extend(rows)
             progress.advance(task)
     console.print(summary_table(results))
+    console.print("time: mission time; games: median games per conflict; social: social cost")
     if json_out is not None:
         json_out.write_text(json.dumps(results, indent=2))
     if decisions is not None:
