@@ -12,8 +12,21 @@ import anyio.to_thread
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
+from server.http_errors import ERROR_RESPONSES
 from server.live_runs import LiveRunRegistry
-from server.routes import jobs, pages, participant, run_socket
+from server.routes import (
+    admin_pages,
+    auth,
+    data,
+    figures,
+    jobs,
+    pages,
+    participant,
+    replay,
+    run_socket,
+    studies,
+    users,
+)
 from server.settings import Settings, get_settings
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -56,9 +69,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.dependency_overrides[get_settings] = lambda: settings
     app.include_router(pages.router)
-    app.include_router(participant.router)
+    app.include_router(participant.router, responses=ERROR_RESPONSES)
     app.include_router(run_socket.router)
-    app.include_router(jobs.router)
+    app.include_router(jobs.router, responses=ERROR_RESPONSES)
+    app.include_router(figures.router, responses=ERROR_RESPONSES)
+    app.include_router(auth.router, responses=ERROR_RESPONSES)
+    app.include_router(studies.router, responses=ERROR_RESPONSES)
+    app.include_router(data.router, responses=ERROR_RESPONSES)
+    app.include_router(replay.router, responses=ERROR_RESPONSES)
+    app.include_router(users.router, responses=ERROR_RESPONSES)
+    app.include_router(admin_pages.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
     return app
 

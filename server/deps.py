@@ -7,7 +7,7 @@ import threading
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, HTTPException, Path, Request
 from sqlalchemy.orm import Session, sessionmaker
 
 import study
@@ -85,24 +85,20 @@ JobQueueDep = Annotated[JobQueue, Depends(get_job_queue)]
 def require_job_admin(request: Request, session: SessionDep) -> User:
     """The user behind the request, if allowed to run jobs and activate models.
 
-    The one place the jobs API is guarded.  Today: an API token of a user holding
-    ``manage_jobs`` (admins), sent as ``Authorization: Bearer <token>``; 401 without one,
-    403 for a user without the permission.
+    The one place the jobs API is guarded: an API token (``Authorization: Bearer``) or a
+    logged-in browser session (with its CSRF token on state-changing requests) of a user
+    holding ``manage_jobs`` (admins); 401 without one, 403 for anyone else
+    (``server.auth``).
     """
-    from study.accounts import Permission, has_permission
-    from study.tokens import user_for_api_token
+    from server.auth import require_jobs_permission
 
-    scheme, _, token = request.headers.get("authorization", "").partition(" ")
-    user = user_for_api_token(session, token=token.strip()) if scheme.lower() == "bearer" else None
-    if user is None:
-        raise HTTPException(
-            401,
-            error_detail("not_signed_in", "sign in as an admin (an API token as Bearer)"),
-            headers={"WWW-Authenticate": "Bearer"},
-        )
-    if not has_permission(user, Permission.MANAGE_JOBS):
-        raise HTTPException(403, error_detail("forbidden", "only admins run jobs"))
-    return user
+    return require_jobs_permission(request, session)
 
 
 JobAdminDep = Annotated[User, Depends(require_job_admin)]
+
+
+# A row id in a path or query: the columns are 32-bit integers on PostgreSQL, and larger
+# numbers would reach the database driver as an overflow (a 500) rather than a 404.
+MAX_ROW_ID = 2**31 - 1
+RowId = Annotated[int, Path(ge=0, le=MAX_ROW_ID, description="a row id")]

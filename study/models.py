@@ -22,6 +22,7 @@ from sqlalchemy import (
     Text,
     TypeDecorator,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
@@ -42,6 +43,7 @@ RUN_DONE_STATUSES = ("finished", "aborted")
 DECIDED_BY = ("human", "model", "bot")
 LABELS = ("C", "D")
 ROLES = ("experimenter", "admin")
+DECIDERS = ("human", "model")  # a study's condition: who decides at each game
 
 
 def utcnow() -> datetime:
@@ -85,6 +87,7 @@ class Study(Base):
     __table_args__ = (
         CheckConstraint(_one_of("status", STUDY_STATUSES), name="status"),
         CheckConstraint("runs_per_scenario >= 1", name="runs_per_scenario"),
+        CheckConstraint(_one_of("decider", DECIDERS), name="decider"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -99,6 +102,15 @@ class Study(Base):
     crowd_overrides: Mapped[dict[str, Any]] = mapped_column(default=dict)
     status: Mapped[str] = mapped_column(String(16), default="open")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    # The open link /o/<token>: one participant per visit (study.open_links); sha256 only.
+    open_token_hash: Mapped[str | None] = mapped_column(String(64), unique=True)
+    # Who decides at each game (study.conditions): the participant, or a trained model
+    # (decider_model_id; None: the registry's active model) while the participant watches.
+    decider: Mapped[str] = mapped_column(String(16), default="human", server_default="human")
+    decider_model_id: Mapped[int | None] = mapped_column(
+        ForeignKey("models.id", ondelete="SET NULL"), index=True
+    )
+    allow_override: Mapped[bool] = mapped_column(default=False, server_default=false())
 
     participants: Mapped[list[Participant]] = relationship(
         back_populates="study", order_by="Participant.id", passive_deletes=True

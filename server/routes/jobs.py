@@ -11,7 +11,7 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException, Query
 from pydantic import BaseModel, Field
 
-from server.deps import JobQueueDep, SessionDep, error_detail, require_job_admin
+from server.deps import MAX_ROW_ID, JobQueueDep, RowId, SessionDep, error_detail, require_job_admin
 from study.errors import NotFound
 from study.jobs import InvalidJob, JobFinished, get_job, list_jobs, request_cancel
 from study.model_registry import activate_model, get_model, list_models
@@ -85,7 +85,9 @@ def jobs(
     status: str | None = Query(None, description=" / ".join(JOB_STATUSES)),
     kind: str | None = Query(None, description=" / ".join(JOB_KINDS)),
     limit: int = Query(100, ge=1, le=1000),
-    before: int | None = Query(None, description="only jobs with a smaller id (paging)"),
+    before: int | None = Query(
+        None, ge=0, le=MAX_ROW_ID, description="only jobs with a smaller id (paging)"
+    ),
 ) -> dict[str, Any]:
     """Jobs, newest first, without their results."""
     try:
@@ -96,7 +98,7 @@ def jobs(
 
 
 @router.get("/jobs/{job_id}")
-def job(job_id: int, session: SessionDep) -> dict[str, Any]:
+def job(job_id: RowId, session: SessionDep) -> dict[str, Any]:
     try:
         return job_json(get_job(session, job_id=job_id))
     except NotFound as error:
@@ -104,7 +106,7 @@ def job(job_id: int, session: SessionDep) -> dict[str, Any]:
 
 
 @router.post("/jobs/{job_id}/cancel")
-def cancel_job(job_id: int, session: SessionDep) -> dict[str, Any]:
+def cancel_job(job_id: RowId, session: SessionDep) -> dict[str, Any]:
     """A queued job is cancelled at once, a running one at its next check; 409 once ended."""
     try:
         return job_json(request_cancel(session, job_id=job_id))
@@ -121,7 +123,7 @@ def models(session: SessionDep, learner: str | None = None) -> dict[str, Any]:
 
 
 @router.get("/models/{model_id}")
-def model(model_id: int, session: SessionDep) -> dict[str, Any]:
+def model(model_id: RowId, session: SessionDep) -> dict[str, Any]:
     try:
         return model_json(get_model(session, model_id=model_id))
     except NotFound as error:
@@ -129,7 +131,7 @@ def model(model_id: int, session: SessionDep) -> dict[str, Any]:
 
 
 @router.post("/models/{model_id}/activate")
-def activate(model_id: int, session: SessionDep) -> dict[str, Any]:
+def activate(model_id: RowId, session: SessionDep) -> dict[str, Any]:
     """Make this the one active model (any other one is deactivated)."""
     try:
         return model_json(activate_model(session, model_id=model_id))

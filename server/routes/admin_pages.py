@@ -1,0 +1,73 @@
+"""The experimenters' pages (static shells; data comes from the API) and the open link.
+
+``/o/{token}?label=…`` is a study's open link: each visit gets a participant
+(``study.open_links``) and is redirected to that participant's ``/p/{token}`` page.  A
+cookie remembers the visitor's participant, so a reload does not make another one.
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+from fastapi import APIRouter, Request
+from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
+
+from server.deps import SessionDep
+from study.errors import InvalidStudy, NotFound, StudyClosed
+from study.open_links import study_for_open_token, visit_open_link
+
+STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+OPEN_COOKIE_PREFIX = "gw_open_"  # + study id: the visitor's participant token
+OPEN_COOKIE_AGE_S = 30 * 24 * 3600
+NO_STORE = {"Cache-Control": "no-store"}
+
+router = APIRouter(include_in_schema=False)
+
+
+@router.get("/login")
+def login_page() -> FileResponse:
+    return FileResponse(STATIC_DIR / "login.html", headers=NO_STORE)
+
+
+@router.get("/admin")
+def admin_page() -> FileResponse:
+    # One page; its views are hash routes (#/studies, #/jobs, …); the API checks access.
+    return FileResponse(STATIC_DIR / "admin.html", headers=NO_STORE)
+
+
+def _message(status: int, title: str, text: str) -> HTMLResponse:
+    body = (
+        '<!doctype html><html lang="en"><head><meta charset="utf-8"><title>giveway</title>'
+        '<link rel="stylesheet" href="/static/css/giveway.css"></head><body><main>'
+        f"<h2>{html.escape(title)}</h2><p>{html.escape(text)}</p></main></body></html>"
+    )
+    return HTMLResponse(body, status_code=status, headers=NO_STORE)
+
+
+@router.get("/o/{token}")
+def open_link(
+    token: str, request: Request, session: SessionDep, label: str | None = None
+) -> Response:
+    """A visit of a study's open link: a new participant, or the visitor's own again."""
+    found = study_for_open_token(session, token=token)
+    known = request.cookies.get(f"{OPEN_COOKIE_PREFIX}{found.id}") if found else None
+    try:
+        visit = visit_open_link(session, token=token, label=label, known_token=known)
+    except NotFound:
+        return _message(404, "This link does not work", "No study has this link.")
+    except StudyClosed:
+        return _message(409, "This study is closed", "It takes no new participants.")
+    except InvalidStudy as error:
+        return _message(422, "This link does not work", str(error))
+    response = RedirectResponse(f"/p/{visit.token}", status_code=303, headers=NO_STORE)
+    response.set_cookie(
+        f"{OPEN_COOKIE_PREFIX}{visit.participant.study_id}",
+        visit.token,
+        max_age=OPEN_COOKIE_AGE_S,
+        httponly=True,
+        secure=request.url.scheme == "https",
+        samesite="lax",
+        path="/o/",
+    )
+    return response

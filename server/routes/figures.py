@@ -1,0 +1,69 @@
+"""A train job's figures (SVG/PNG) from its report directory, for the results page (admins).
+
+Only plain names like ``rf_oob.svg`` are served, from the job's own ``figures`` directory;
+the resolved path must stay inside it (no traversal, no symlinks out).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Depends, HTTPException
+from fastapi.responses import FileResponse
+
+from server.deps import RowId, SessionDep, SettingsDep, error_detail, require_job_admin
+from server.http_errors import answer_errors
+from server.settings import Settings
+from study.jobs import get_job
+from study.models import Job
+
+router = APIRouter(prefix="/api/jobs", tags=["jobs"], dependencies=[Depends(require_job_admin)])
+
+FIGURE_NAME = re.compile(r"[a-z0-9_]{1,64}\.(svg|png)")
+MEDIA = {"svg": "image/svg+xml", "png": "image/png"}
+# An SVG opened on its own must not run anything.
+SVG_HEADERS = {"Content-Security-Policy": "default-src 'none'; style-src 'unsafe-inline'"}
+
+
+def figures_dir(job: Job, settings: Settings) -> Path | None:
+    """Where the job's report put its figures (None for other jobs or none yet)."""
+    result = job.result or {}
+    if job.kind != "train" or not result.get("figures_dir"):
+        return None
+    return Path(str(result["figures_dir"])).resolve()
+
+
+def _job(session: Any, job_id: int) -> Job:
+    with answer_errors():
+        return get_job(session, job_id=job_id)
+
+
+@router.get("/{job_id}/figures")
+def figure_names(job_id: RowId, session: SessionDep, settings: SettingsDep) -> dict[str, Any]:
+    """The figure files the job wrote (``name.svg`` / ``name.png``)."""
+    directory = figures_dir(_job(session, job_id), settings)
+    if directory is None or not directory.is_dir():
+        return {"figures": []}
+    names = sorted(p.name for p in directory.iterdir() if FIGURE_NAME.fullmatch(p.name))
+    return {"figures": names}
+
+
+@router.get(
+    "/{job_id}/figures/{name}",
+    response_class=FileResponse,
+    responses={200: {"content": {"image/svg+xml": {}, "image/png": {}}}},
+)
+def figure(job_id: RowId, name: str, session: SessionDep, settings: SettingsDep) -> FileResponse:
+    missing = HTTPException(404, error_detail("not_found", f"job {job_id} has no figure {name}"))
+    match = FIGURE_NAME.fullmatch(name)
+    directory = figures_dir(_job(session, job_id), settings)
+    if match is None or directory is None:
+        raise missing
+    path = (directory / name).resolve()
+    if not path.is_relative_to(directory) or not path.is_file():
+        raise missing
+    kind = match.group(1)
+    headers = SVG_HEADERS if kind == "svg" else {}
+    return FileResponse(path, media_type=MEDIA[kind], headers=headers)

@@ -1,0 +1,57 @@
+"""``GET /api/runs/{id}/replay``: a stored run rebuilt for playback (``study.replay_view``).
+
+Users with data access may replay any run; a participant's token only their own runs.
+A finished run never changes, so its encoded playback is cached (a few runs).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import OrderedDict
+
+from fastapi import APIRouter, Query, Response
+
+from server.auth import ActorDep, forbidden
+from server.deps import RowId, SessionDep
+from server.http_errors import answer_errors
+from study.accounts import can_read_run
+from study.models import RUN_DONE_STATUSES
+from study.plan import get_run
+from study.replay_view import replay_run
+
+router = APIRouter(tags=["replay"])
+
+CACHE_RUNS = 8
+_cache: OrderedDict[tuple[int, float], bytes] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+@router.get(
+    "/api/runs/{run_id}/replay",
+    responses={200: {"content": {"application/json": {}}, "description": "the playback"}},
+)
+def replay(
+    run_id: RowId,
+    session: SessionDep,
+    actor: ActorDep,
+    frame_every_s: float = Query(0.25, ge=0.0, le=10.0, description="0: frames at games only"),
+) -> Response:
+    """Frames, and at each game its state, the move taken and the hidden payoffs."""
+    with answer_errors():
+        run = get_run(session, run_id=run_id)
+    if not can_read_run(actor, run):
+        raise forbidden("not your run")
+    key = (run_id, frame_every_s)
+    with _cache_lock:
+        body = _cache.get(key)
+    if body is None:
+        with answer_errors():
+            playback = replay_run(session, run_id=run_id, frame_every_s=frame_every_s)
+        body = json.dumps(playback, separators=(",", ":"), default=str).encode()
+        if run.status in RUN_DONE_STATUSES:
+            with _cache_lock:
+                _cache[key] = body
+                while len(_cache) > CACHE_RUNS:
+                    _cache.popitem(last=False)
+    return Response(body, media_type="application/json")

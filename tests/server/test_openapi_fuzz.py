@@ -1,0 +1,96 @@
+"""Schemathesis over the OpenAPI schema, signed in as an admin: no 5xx, no schema violation.
+
+Bounded for CI: at most ``MAX_EXAMPLES`` generated requests per operation, on SQLite.
+The app is started (its lifespan migrates) by a ``TestClient`` for the whole module and
+schemathesis calls it in process through its ASGI transport.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import schemathesis
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
+from schemathesis.specs.openapi.checks import (
+    content_type_conformance,
+    response_schema_conformance,
+)
+
+import study
+from server.app import create_app
+from server.settings import Settings
+from study.accounts import create_user
+from study.tokens import create_api_token, user_for_api_token
+
+pytestmark = pytest.mark.slow
+
+MAX_EXAMPLES = 20
+CHECKS = [not_a_server_error, response_schema_conformance, content_type_conformance]
+
+
+class Admin:
+    """An admin's bearer header, renewed when a generated request revokes the token."""
+
+    def __init__(self, client: TestClient) -> None:
+        self.sessions = client.app.state.session_factory  # type: ignore[attr-defined]
+        with self.sessions() as session:
+            self.user = create_user(
+                session, email="fuzz@example.org", password="p" * 16, role="admin"
+            )
+        self.token = ""
+        self.renew()
+
+    def renew(self) -> None:
+        with self.sessions() as session:
+            self.token = create_api_token(session, user=self.user, name="fuzz")
+
+    def headers(self) -> dict[str, str]:
+        with self.sessions() as session:
+            if user_for_api_token(session, token=self.token) is None:
+                self.renew()
+        return {"Authorization": f"Bearer {self.token}"}
+
+
+@pytest.fixture(scope="module")
+def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, Admin]]:
+    root: Path = tmp_path_factory.mktemp("fuzz")
+    settings = Settings(
+        data_dir=root / "data", database_url=f"sqlite:///{root / 'g.sqlite3'}",
+        embedded_worker=False,
+    )  # fmt: skip
+    app = create_app(settings)
+    with TestClient(app) as client:
+        admin = Admin(client)
+        with admin.sessions() as session:
+            made = study.create_study(
+                session, name="fuzz", scenarios=["a"], practice=False,
+                crowd_overrides={"*": {"crowd_size": 4, "time_limit_s": 5.0}},
+            )  # fmt: skip
+            study.create_participants(session, study_id=made.id, n=2)
+        yield app, admin
+
+
+@pytest.fixture(scope="module")
+def api_schema(started: tuple[Any, Admin]) -> Any:
+    app, _ = started
+    return schemathesis.openapi.from_asgi("/api/openapi.json", app)
+
+
+schema = schemathesis.pytest.from_fixture("api_schema")
+
+
+@schema.parametrize()
+@settings(
+    max_examples=MAX_EXAMPLES,
+    deadline=None,
+    suppress_health_check=list(HealthCheck),
+    derandomize=True,
+)
+def test_no_server_error_and_no_schema_violation(case: Any, started: tuple[Any, Admin]) -> None:
+    _, admin = started
+    case.call_and_validate(headers=admin.headers(), checks=CHECKS)
