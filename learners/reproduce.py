@@ -393,7 +393,9 @@ def reproduce(
     """Run the paper's protocol with paper-like operators; write and return the report.
 
     ``jobs`` worker processes play crossings and run the NEAT regimes, and threads fit
-    the forests and the SVM grid; the report is the same for any ``jobs``.
+    the forests and the SVM grid; the report is the same for any ``jobs``.  Workers are
+    started by a fork server, so a script that calls this with ``jobs`` > 1 needs the
+    ``if __name__ == "__main__":`` guard.
     """
     config = config or ReproduceConfig.paper()
     jobs = max(int(jobs), 1)

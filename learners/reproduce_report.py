@@ -167,6 +167,7 @@ def svm_grid_comparison_figure(section: Mapping[str, Any]) -> Figure:
 def _neat_figure(figure: Figure, title: str) -> Figure:
     ax = figure.axes[0]
     ax.set_title(f"{title}, {RUN_LABEL}")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3)  # clear of the curves
     return figure
 
 
@@ -216,7 +217,11 @@ def _summary(report: Mapping[str, Any], timings: Mapping[str, Any] | None) -> st
             " / ".join(str(test["scenarios"].get(s, {}).get("n", 0)) for s in "abcd"),
             "not given",
         ],
-        ["crossings (train + test)", f"{train['crossings']} + {test['crossings']}", "—"],
+        [
+            "crossings with a kept decision (train + test)",
+            f"{train['crossings']} + {test['crossings']}",
+            "—",
+        ],
         [
             "NEAT population × generations",
             f"{config['population']} × {config['generations']}",
@@ -247,7 +252,8 @@ def _operators(report: Mapping[str, Any]) -> str:
     oracle = ops["oracle_accuracy"]
     return (
         "<p>Each scripted participant plays D with probability lapse/2 + (1 − lapse)·σ(bias + "
-        "Σ w·x/(x + scale)) over the five features below and nothing else (docs/reproduce.md). "
+        "Σ w·log(1 + x/scale)) over the five features below and nothing else "
+        "(docs/reproduce.md). "
         f"Its own most likely move matches its actual move in {_pct(oracle['train'])} of the "
         f"training and {_pct(oracle['test'])} of the test decisions, about the best a learner "
         "could do.</p>" + _table(["participant", *(f"w {n}" for n in names), "bias", "lapse"], rows)
@@ -261,7 +267,7 @@ def _info_gain(report: Mapping[str, Any]) -> str:
             r["feature"],
             r["role"],
             _num(r["info_gain"]),
-            _num(r["paper"]) if r["paper"] else "≈ 0",
+            f"{r['paper']:g}" if r["paper"] else "≈ 0",
             "kept" if r["selected"] else "dropped",
         ]
         for r in section["features"]
