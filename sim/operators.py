@@ -107,7 +107,19 @@ BOT_OPERATORS: dict[str, Callable[[int], Operator]] = {
 
 
 def bot_operator(name: str, seed: int = 0) -> Operator:
-    """A scripted operator by name (see ``BOT_OPERATORS``); ``noisy:NAME:P`` wraps any bot."""
+    """A scripted operator by name (see ``BOT_OPERATORS``).
+
+    ``noisy:NAME:P`` wraps any bot; ``paper-like:K`` is participant K (0-based) of the
+    paper-like family seeded by ``seed`` (``sim.paper_operators``).
+    """
+    if name.startswith("paper-like:"):
+        from sim.paper_operators import paper_like_operator
+
+        try:
+            participant = int(name.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"paper-like:K needs a participant number, got {name!r}") from None
+        return paper_like_operator(participant, seed)
     if name.startswith("noisy:"):
         _, inner, p = (name.split(":") + ["0.1"])[:3]
         return Noisy(bot_operator(inner, seed), p=float(p), seed=seed)
@@ -115,4 +127,6 @@ def bot_operator(name: str, seed: int = 0) -> Operator:
         return BOT_OPERATORS[name](seed)
     except KeyError:
         known = ", ".join(sorted(BOT_OPERATORS))
-        raise ValueError(f"unknown operator {name!r}; known: {known}, noisy:NAME:P") from None
+        raise ValueError(
+            f"unknown operator {name!r}; known: {known}, noisy:NAME:P, paper-like:K"
+        ) from None

@@ -58,6 +58,10 @@ def test_every_bot_implements_the_protocol():
         bot = bot_operator(name, seed=2)
         assert isinstance(bot, Operator)
         assert bot.decide(request()) in ("C", "D")
+    paper = bot_operator("paper-like:3", seed=5)
+    assert paper.name == "paper-like-3" and paper.decide(request(td=30.0)) in ("C", "D")
+    with pytest.raises(ValueError, match="participant number"):
+        bot_operator("paper-like:x")
     with pytest.raises(ValueError, match="unknown operator"):
         bot_operator("nobody")
     with pytest.raises(ValueError, match="flip probability"):
