@@ -8,6 +8,7 @@ totals, against a baseline of one session alone measured in the same run.
 
     python bench/server.py                      # 50 sessions at 20 Hz, 30 s runs
     python bench/server.py --sessions 10 --hz 25 --seconds 20 --crowd 30
+    python bench/server.py --neat-job           # the same while a NEAT train job runs
 
 Target on the 2-core development machine: 50 sessions holding 20 Hz with p99 ack < 50 ms.
 It reports; it does not assert.
@@ -83,6 +84,60 @@ def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
         engine.dispose()
 
 
+def admin_token(url: str) -> str:
+    """An admin account and API token in the bench's database, for the jobs API."""
+    from study.accounts import create_user
+    from study.tokens import create_api_token
+
+    engine = study.make_engine(url)
+    try:
+        with study.make_session_factory(engine)() as session:
+            user = create_user(
+                session, email="bench@giveway.test", password=os.urandom(12).hex(), role="admin"
+            )
+            return create_api_token(session, user=user, name="bench")
+    finally:
+        engine.dispose()
+
+
+def start_neat_job(base_url: str, token: str, scenario: str) -> int:
+    """A NEAT train job (paper population, effectively endless) on the warm-up decisions."""
+    params = {
+        "learner": "neat",
+        "regime": "simplification",
+        "population": 500,
+        "generations": 1_000_000,
+        "train_scenarios": [scenario],
+        "test_fraction": 0.0,
+        "figures": False,
+        "dataset": {"study_id": 1},
+    }
+    headers = {"Authorization": f"Bearer {token}"}
+    reply = httpx.post(
+        f"{base_url}/api/jobs",
+        json={"kind": "train", "params": params},
+        headers=headers,
+        timeout=10,
+    )
+    reply.raise_for_status()
+    job_id = int(reply.json()["id"])
+    deadline = time.monotonic() + 60
+    while job_state(base_url, token, job_id)["status"] != "running":
+        if time.monotonic() > deadline:
+            raise SystemExit("the NEAT job did not start within 60 s")
+        time.sleep(0.5)
+    return job_id
+
+
+def job_state(base_url: str, token: str, job_id: int) -> dict[str, object]:
+    reply = httpx.get(
+        f"{base_url}/api/jobs/{job_id}", headers={"Authorization": f"Bearer {token}"}, timeout=10
+    )
+    reply.raise_for_status()
+    state: dict[str, object] = reply.json()
+    return state
+
+
 async def play(
     base_url: str, tokens: list[str], operator: str, speed: float = 1.0
 ) -> tuple[list[BotStats], float]:
@@ -123,6 +178,11 @@ def main() -> None:
     parser.add_argument("--scenario", default="a")
     parser.add_argument("--operator", default="noisy-best-response")
     parser.add_argument("--quiet", action="store_true", help="totals only")
+    parser.add_argument(
+        "--neat-job",
+        action="store_true",
+        help="run a NEAT train job (population 500) in the server's worker meanwhile",
+    )
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory(prefix="giveway-bench-") as tmp:
@@ -153,7 +213,22 @@ def main() -> None:
             stats, wall = asyncio.run(play(base_url, baseline_tokens, args.operator))
             alone = report("baseline (1 session)", stats, wall, args.hz, verbose=False)
             cpu_alone, cpu = (cpu_seconds(server.pid) - cpu) / wall, cpu_seconds(server.pid)
+            job_id, token = None, ""
+            if args.neat_job:
+                token = admin_token(url)
+                job_id = start_neat_job(base_url, token, args.scenario)
+                print(f"NEAT job {job_id} running in the server's worker process")
             stats, wall = asyncio.run(play(base_url, tokens, args.operator))
+            if job_id is not None:
+                state = job_state(base_url, token, job_id)
+                print(
+                    f"NEAT job {job_id} after the load: {state['status']}, {state.get('message')}"
+                )
+                httpx.post(
+                    f"{base_url}/api/jobs/{job_id}/cancel",
+                    headers={"Authorization": f"Bearer {token}"},
+                    timeout=10,
+                )
             loaded = report(f"{args.sessions} sessions", stats, wall, args.hz, not args.quiet)
             cpu_loaded = (cpu_seconds(server.pid) - cpu) / wall
             print(f"median frame rate under load / alone: {loaded / alone:.2f}")

@@ -35,6 +35,7 @@ def serve(
             host=settings.host,
             port=settings.port,
             ws_max_size=WS_MAX_BYTES,
+            ws_per_message_deflate=False,  # frames are small; compressing 25 a second costs CPU
             log_level="info",
             access_log=False,
         )
