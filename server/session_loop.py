@@ -23,6 +23,7 @@ import anyio
 from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from server.live_runs import RunHandle, snapshot_hash
+from server.model_decider import ModelDecider
 from sim.features import MOVES, DecisionRequest
 from study.errors import DecisionConflict, InvalidDecision, NotPending, RunFinished, WrongGame
 
@@ -94,7 +95,9 @@ class RunSession:
         config: LoopConfig,
         on_run_end: Callable[[], None] = lambda: None,
         limiter: anyio.CapacityLimiter | None = None,
+        decider: ModelDecider | None = None,
     ) -> None:
+        self.decider = decider  # the study's model condition (server/model_decider.py)
         self.ws = websocket
         self.limiter = limiter  # for stepping the world (see LiveRunRegistry)
         self.on_run_end = on_run_end
@@ -113,6 +116,8 @@ class RunSession:
                 group.start_soon(self._ticker, group.cancel_scope)
                 group.start_soon(self._receiver, group.cancel_scope)
                 group.start_soon(self._watch_takeover, stop, group.cancel_scope)
+                if self.decider is not None:
+                    group.start_soon(self.decider.drive, self)
         except* ProtocolClose as group:
             closing = group.exceptions[0]  # type: ignore[assignment]
         except* WebSocketDisconnect:
@@ -141,6 +146,8 @@ class RunSession:
     async def _announce(self, request: DecisionRequest, snapshot: dict[str, Any]) -> None:
         self.handle.announced = request
         self.resume.clear()
+        if self.decider is not None and await self.decider.announce(self, request, snapshot):
+            return
         run_index = int(self.config.run_info.get("index", 0))
         reveal = self.handle.decided_by == "bot"
         message = decision_request_message(

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session, sessionmaker
 import study
 from server.deps import is_bot, token_is_well_formed
 from server.live_runs import LiveRunRegistry
+from server.model_decider import load_decider
 from server.session_loop import (
     CLOSE_BAD_TOKEN,
     CLOSE_CONFLICT,
@@ -87,6 +88,7 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
         max_speed=settings.max_bot_speed if seat.bot else 1.0,
         run_info=seat.run,
     )
+    decider = await anyio.to_thread.run_sync(load_decider, factory, run_id)
     stop = await handle.take_over()
     try:
         session = RunSession(
@@ -95,6 +97,7 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
             config,
             on_run_end=lambda: registry.discard(run_id),
             limiter=registry.simulation_limiter,
+            decider=decider,
         )
         await session.serve(stop)
     finally:
