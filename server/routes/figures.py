@@ -13,9 +13,8 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException
 from fastapi.responses import FileResponse
 
-from server.deps import RowId, SessionDep, SettingsDep, error_detail, require_job_admin
+from server.deps import RowId, SessionDep, error_detail, require_job_admin
 from server.http_errors import answer_errors
-from server.settings import Settings
 from study.jobs import get_job
 from study.models import Job
 
@@ -27,12 +26,21 @@ MEDIA = {"svg": "image/svg+xml", "png": "image/png"}
 SVG_HEADERS = {"Content-Security-Policy": "default-src 'none'; style-src 'unsafe-inline'"}
 
 
-def figures_dir(job: Job, settings: Settings) -> Path | None:
+def figures_dir(job: Job) -> Path | None:
     """Where the job's report put its figures (None for other jobs or none yet)."""
     result = job.result or {}
     if job.kind != "train" or not result.get("figures_dir"):
         return None
     return Path(str(result["figures_dir"])).resolve()
+
+
+def _inside(path: Path, directory: Path) -> bool:
+    """A figure file whose real path is inside ``directory`` (no symlink out of it)."""
+    return (
+        FIGURE_NAME.fullmatch(path.name) is not None
+        and path.resolve().is_relative_to(directory)
+        and path.resolve().is_file()
+    )
 
 
 def _job(session: Any, job_id: int) -> Job:
@@ -41,13 +49,12 @@ def _job(session: Any, job_id: int) -> Job:
 
 
 @router.get("/{job_id}/figures")
-def figure_names(job_id: RowId, session: SessionDep, settings: SettingsDep) -> dict[str, Any]:
+def figure_names(job_id: RowId, session: SessionDep) -> dict[str, Any]:
     """The figure files the job wrote (``name.svg`` / ``name.png``)."""
-    directory = figures_dir(_job(session, job_id), settings)
+    directory = figures_dir(_job(session, job_id))
     if directory is None or not directory.is_dir():
         return {"figures": []}
-    names = sorted(p.name for p in directory.iterdir() if FIGURE_NAME.fullmatch(p.name))
-    return {"figures": names}
+    return {"figures": sorted(p.name for p in directory.iterdir() if _inside(p, directory))}
 
 
 @router.get(
@@ -55,14 +62,14 @@ def figure_names(job_id: RowId, session: SessionDep, settings: SettingsDep) -> d
     response_class=FileResponse,
     responses={200: {"content": {"image/svg+xml": {}, "image/png": {}}}},
 )
-def figure(job_id: RowId, name: str, session: SessionDep, settings: SettingsDep) -> FileResponse:
+def figure(job_id: RowId, name: str, session: SessionDep) -> FileResponse:
     missing = HTTPException(404, error_detail("not_found", f"job {job_id} has no figure {name}"))
     match = FIGURE_NAME.fullmatch(name)
-    directory = figures_dir(_job(session, job_id), settings)
+    directory = figures_dir(_job(session, job_id))
     if match is None or directory is None:
         raise missing
-    path = (directory / name).resolve()
-    if not path.is_relative_to(directory) or not path.is_file():
+    path = directory / name
+    if not _inside(path, directory):
         raise missing
     kind = match.group(1)
     headers = SVG_HEADERS if kind == "svg" else {}
