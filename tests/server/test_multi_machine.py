@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-from sqlalchemy import create_engine, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.app import create_app
 from server.settings import Settings
 from study.queue import JobQueue, QueueConfig
+from tests.databases import throwaway_postgres
 from tests.server.job_helpers import TINY_RF, api_token, poll, stop, worker_process
 from tests.study.recorded import record_bot_study
 
@@ -25,16 +25,8 @@ pytestmark = pytest.mark.postgres
 @pytest.fixture
 def fresh_postgres(postgres_url: str) -> Iterator[str]:
     """A throw-away PostgreSQL database for this test."""
-    name = f"giveway_mm_{secrets.token_hex(6)}"
-    admin = create_engine(postgres_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    try:
-        yield make_url(postgres_url).set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
+    with throwaway_postgres(postgres_url, "giveway_mm") as url:
+        yield url
 
 
 @pytest.fixture(params=[pytest.param("redis", marks=pytest.mark.redis), "postgresql"])

@@ -7,17 +7,17 @@ afterwards; skipped locally when no PostgreSQL runs, a failure in CI).
 
 from __future__ import annotations
 
-import secrets
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
-from sqlalchemy import Engine, create_engine, make_url
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session, sessionmaker
 
 from sim.features import FEATURE_NAMES, DecisionRequest
 from study.db import make_engine, make_session_factory, upgrade
 from study.models import Run
+from tests.databases import throwaway_postgres
 
 
 @pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
@@ -26,17 +26,8 @@ def db_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str]:
     if request.param == "sqlite":
         yield f"sqlite:///{tmp_path / 'giveway.sqlite3'}"
         return
-    base = request.getfixturevalue("postgres_url")
-    name = f"giveway_test_{secrets.token_hex(6)}"
-    admin = create_engine(base, isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-    try:
-        yield make_url(base).set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-        admin.dispose()
+    with throwaway_postgres(request.getfixturevalue("postgres_url"), "giveway_test") as url:
+        yield url
 
 
 @pytest.fixture

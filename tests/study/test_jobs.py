@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from sqlalchemy import create_engine, make_url, update
+from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 
 from study.job_tasks import run_job
@@ -32,6 +32,7 @@ from study.jobs import (
 from study.model_registry import activate_model, active_model, list_models
 from study.models import Job
 from study.queue import JobQueue, QueueConfig, make_huey, queue_kind
+from tests.databases import throwaway_postgres
 from tests.study.recorded import record_bot_study
 
 TINY_RF = {"learner": "rf", "cv_folds": 3, "figures": False}
@@ -242,17 +243,8 @@ def queue_url(request: pytest.FixtureRequest) -> Iterator[str | None]:
     elif request.param == "redis":
         yield request.getfixturevalue("redis_url")
     else:
-        base = request.getfixturevalue("postgres_url")
-        name = f"giveway_queue_{secrets.token_hex(6)}"
-        admin = create_engine(base, isolation_level="AUTOCOMMIT")
-        with admin.connect() as connection:
-            connection.exec_driver_sql(f'CREATE DATABASE "{name}"')
-        try:
-            yield make_url(base).set(database=name).render_as_string(hide_password=False)
-        finally:
-            with admin.connect() as connection:
-                connection.exec_driver_sql(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
-            admin.dispose()
+        with throwaway_postgres(request.getfixturevalue("postgres_url"), "giveway_queue") as url:
+            yield url
 
 
 def test_queued_jobs_survive_the_process_that_queued_them(
