@@ -40,6 +40,7 @@ class ParticipantProgress:
     consented_at: datetime | None
     last_seen_at: datetime | None
     completion_code: str | None
+    planned_runs: int = 0  # the study's plan, for participants whose runs are not made yet
     decisions: int = 0
     last_decision_at: datetime | None = None
     runs: list[RunProgress] = field(default_factory=list)
@@ -54,13 +55,14 @@ class ParticipantProgress:
         current = self.current_run
         out["current_run"] = None if current is None else asdict(current)
         out["runs_done"] = sum(r.status in RUN_DONE_STATUSES for r in self.runs)
-        out["runs_total"] = len(self.runs)
+        out["runs_total"] = len(self.runs) or self.planned_runs
         return out
 
 
 def study_progress(session: Session, *, study_id: int) -> list[ParticipantProgress]:
     """Every participant of the study with their runs and decision counts, oldest first."""
-    get_study(session, study_id=study_id)
+    study = get_study(session, study_id=study_id)
+    planned = int(study.practice) + len(study.scenario_order) * study.runs_per_scenario
     people = {
         p.id: ParticipantProgress(
             id=p.id,
@@ -69,6 +71,7 @@ def study_progress(session: Session, *, study_id: int) -> list[ParticipantProgre
             consented_at=p.consented_at,
             last_seen_at=p.last_seen_at,
             completion_code=p.completion_code,
+            planned_runs=planned,
         )
         for p in session.scalars(
             select(Participant).where(Participant.study_id == study_id).order_by(Participant.id)
