@@ -10,14 +10,20 @@ const MAX_RECONNECTS = 20;
 
 const $ = (id) => document.getElementById(id);
 const screens = ["loading", "error", "consent", "instructions", "run", "between", "complete"];
+const MOVE_TEXT = { C: "give way (C)", D: "keep going (D)" };
+const BANNER_MS = 2500; // how long "The robot decided: …" stays on screen
+const QUESTION = $("prompt-question").textContent; // the human condition's prompt
+let bannerTimer = null;
+let countdownTimer = null;
 
 // Exposed for tests and for curious experimenters in the console.
 const page = {
   state: null,
   renderer: new MarketRenderer($("market")),
   frames: [], // the last two {snapshot, at} received
-  pending: null, // {decision_index, shownAt, sent}
+  pending: null, // {decision_index, shownAt, sent, modelMove, deadline}
   decisions: [], // {run_index, decision_index, move, reaction_time_ms} acknowledged
+  modelDecisions: [], // {run_index, decision_index, move}: games the robot decided itself
   socket: null,
   runEnded: false,
 };
@@ -90,6 +96,7 @@ function startRun() {
   page.frames = [];
   page.runEnded = false;
   hidePrompt();
+  hideBanner();
   show("run");
   connect(run, 0);
 }
@@ -130,20 +137,30 @@ function onMessage(run, message) {
     case "decision_request":
       showPrompt(message);
       break;
+    case "model_decision":
+      // The model condition without overrides: the robot decided by itself, no prompt.
+      hidePrompt();
+      page.modelDecisions.push({
+        run_index: run.index, decision_index: message.decision_index, move: message.move,
+      });
+      showBanner(message.move);
+      break;
     case "ack":
-      if (page.pending && page.pending.decision_index === message.decision_index) {
-        page.decisions.push({ run_index: run.index, ...page.pending.record });
-        hidePrompt();
-      }
+      onAck(run, message);
       break;
-    case "error":
+    case "error": {
       $("run-status").textContent = message.message;
-      if (page.pending) setChoicesEnabled(true);
-      if (page.pending && message.code !== "invalid_move") page.pending.sent = false;
+      const pending = page.pending;
+      if (!pending) break;
+      const open = pending.deadline === null || performance.now() < pending.deadline;
+      if (open) setChoicesEnabled(true);
+      if (open && message.code !== "invalid_move") pending.sent = false;
       break;
+    }
     case "run_end":
       page.runEnded = true;
       hidePrompt();
+      hideBanner();
       finishRun(message);
       break;
     default:
@@ -162,20 +179,99 @@ async function finishRun(message) {
   route(state, true);
 }
 
+function onAck(run, message) {
+  const pending = page.pending;
+  if (!pending || pending.decision_index !== message.decision_index) return;
+  if (message.decided_by === "model") {
+    // Nobody overrode within the window: the model's move stands.
+    const move = pending.modelMove;
+    page.modelDecisions.push({ run_index: run.index, decision_index: message.decision_index, move });
+    hidePrompt();
+    showBanner(move);
+    return;
+  }
+  if (!pending.record) return; // not our decision (cannot happen, but never record undefined)
+  page.decisions.push({ run_index: run.index, ...pending.record });
+  hidePrompt();
+}
+
+function showBanner(move) {
+  const banner = $("model-banner");
+  $("model-banner-move").textContent = MOVE_TEXT[move] || String(move);
+  banner.dataset.move = String(move);
+  banner.hidden = false;
+  clearTimeout(bannerTimer);
+  bannerTimer = setTimeout(hideBanner, BANNER_MS);
+}
+
+function hideBanner() {
+  clearTimeout(bannerTimer);
+  $("model-banner").hidden = true;
+}
+
 function showPrompt(request) {
   const prompt = $("prompt");
+  const override = request.model_move === "C" || request.model_move === "D";
+  hideBanner();
+  stopCountdown();
   prompt.hidden = false;
+  prompt.classList.toggle("override", override);
+  $("prompt-question").textContent = QUESTION;
+  $("override").hidden = !override;
   setChoicesEnabled(true);
-  page.pending = { decision_index: request.decision_index, shownAt: null, sent: false };
+  page.pending = {
+    decision_index: request.decision_index,
+    shownAt: null,
+    sent: false,
+    modelMove: override ? request.model_move : null,
+    deadline: null,
+  };
   const pending = page.pending;
+  if (override) {
+    $("prompt-question").textContent = "The robot will decide by itself unless you do.";
+    $("override-move").textContent = MOVE_TEXT[request.model_move];
+    for (const id of ["choice-c", "choice-d"]) {
+      $(id).classList.toggle("suggested", $(id).dataset.move === request.model_move);
+    }
+  }
   // The reaction time starts when the prompt is on screen: the frame after it was laid out.
   requestAnimationFrame(() => {
     pending.shownAt = performance.now();
+    if (override) startCountdown(pending, Number(request.override_window_s) || 3);
   });
 }
 
+function startCountdown(pending, seconds) {
+  pending.deadline = pending.shownAt + 1000 * seconds;
+  const tick = () => {
+    if (page.pending !== pending) return stopCountdown();
+    const left = Math.max(0, pending.deadline - performance.now());
+    $("countdown").textContent = (left / 1000).toFixed(1);
+    $("countdown-fill").style.width = `${(100 * left) / (1000 * seconds)}%`;
+    if (left <= 0) {
+      stopCountdown();
+      if (!pending.sent) {
+        setChoicesEnabled(false);
+        $("prompt-question").textContent = "Time is up: the robot's move stands.";
+      }
+    }
+    return undefined;
+  };
+  tick();
+  countdownTimer = setInterval(tick, 100);
+}
+
+function stopCountdown() {
+  clearInterval(countdownTimer);
+  countdownTimer = null;
+}
+
 function hidePrompt() {
+  stopCountdown();
   $("prompt").hidden = true;
+  $("override").hidden = true;
+  $("prompt").classList.remove("override");
+  for (const id of ["choice-c", "choice-d"]) $(id).classList.remove("suggested");
   page.pending = null;
 }
 
@@ -187,6 +283,7 @@ function setChoicesEnabled(enabled) {
 function decide(move) {
   const pending = page.pending;
   if (!pending || pending.sent || pending.shownAt === null) return;
+  if (pending.deadline !== null && performance.now() >= pending.deadline) return; // too late
   const reaction = Math.round(performance.now() - pending.shownAt);
   pending.sent = true;
   pending.record = { decision_index: pending.decision_index, move, reaction_time_ms: reaction };
