@@ -278,6 +278,9 @@ class RunSession:
             await self._error("wrong_run", "that decision belongs to another run")
         elif operator is not None and not (isinstance(operator, str) and len(operator) <= 100):
             await self._error("invalid_message", "operator must be a short string")
+        elif self.decider is not None and not self.decider.allow_override:
+            # The model decides in this study; a participant's move is never stored as theirs.
+            await self._error("forbidden", "in this study the robot decides by itself")
         else:
             reaction_ms = None if reaction is None else float(reaction)
             await self._decide(index, move, reaction_ms, operator)

@@ -95,3 +95,32 @@ def test_with_overrides_the_participants_move_wins(
     rows = stored()
     assert len(rows) == len(requests)
     assert all(label == "D" and by == "bot" for _, _, label, by, _ in rows)
+
+
+def test_without_overrides_a_participants_move_is_refused(
+    client: TestClient, make_study: MakeStudy, sessions: sessionmaker[Session], stored: Stored,
+    tmp_path: Path,
+) -> None:  # fmt: skip
+    always("C", tmp_path / "model", sessions)
+    links = make_study(bots=True)
+    with sessions() as session:
+        set_condition(session, study_id=links.study_id, decider="model")
+    token = links.tokens[0]
+    assert client.post(f"/api/participant/{token}/consent").status_code == 200
+    errors, notices = [], []
+    with client.websocket_connect(f"/ws/run/{token}") as ws:
+        ws.send_json({"type": "speed", "speed": 20})
+        while True:
+            message = ws.receive_json()
+            if message["type"] == "model_decision":
+                notices.append(message)
+                # Try to slip a move in before the model's is committed.
+                ws.send_json({"type": "decision", "decision_index": message["decision_index"],
+                              "move": "D"})  # fmt: skip
+            elif message["type"] == "error":
+                errors.append(message)
+            elif message["type"] == "run_end":
+                break
+    assert notices and len(errors) == len(notices)
+    assert {e["code"] for e in errors} == {"forbidden"}
+    assert all(label == "C" and by == "model" for _, _, label, by, _ in stored())
