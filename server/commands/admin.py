@@ -7,16 +7,14 @@ Passwords are read from a hidden prompt, twice, or from standard input with
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from enum import StrEnum
 from typing import Annotated
 
 import typer
 from sqlalchemy.orm import Session
 
-from server.settings import get_settings
-from study import StudyError, accounts, make_engine, make_session_factory, upgrade
+from server.commands.database import cli_session
+from study import accounts
 from study.models import User
 from study.tokens import create_api_token
 
@@ -30,22 +28,6 @@ EmailOption = Annotated[str, typer.Option("--email", help="the user's email addr
 PasswordStdinOption = Annotated[
     bool, typer.Option("--password-stdin", help="read the password from standard input")
 ]
-
-
-@contextmanager
-def _session() -> Iterator[Session]:
-    """A session on the configured database, migrated first; study errors end the command."""
-    url = get_settings().resolved_database_url
-    upgrade(url)
-    engine = make_engine(url)
-    try:
-        with make_session_factory(engine)() as session:
-            yield session
-    except StudyError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(1) from None
-    finally:
-        engine.dispose()
 
 
 def _read_password(from_stdin: bool) -> str:
@@ -74,14 +56,14 @@ def create_user(
 ) -> None:
     """Create an account (e.g. the first admin); asks for its password twice."""
     password = _read_password(password_stdin)
-    with _session() as session:
+    with cli_session() as session:
         user = accounts.create_user(session, email=email, password=password, role=role.value)
         typer.echo(f"created {user.role} {user.email} (id {user.id})")
 
 
 def list_users() -> None:
     """List the accounts: id, role, status, email, last login."""
-    with _session() as session:
+    with cli_session() as session:
         for user in accounts.list_users(session):
             status = "active" if user.is_active else "disabled"
             last = user.last_login_at.isoformat(timespec="seconds") if user.last_login_at else "-"
@@ -93,7 +75,7 @@ def create_token(
     name: Annotated[str, typer.Option(help="what the token is for")] = "cli",
 ) -> None:
     """Print a new API token for the user (shown this once; send it as a Bearer token)."""
-    with _session() as session:
+    with cli_session() as session:
         user = _user(session, email)
         if not user.is_active:
             typer.echo(f"error: {user.email} is disabled", err=True)
@@ -106,7 +88,7 @@ def create_token(
 def set_password(email: EmailOption, password_stdin: PasswordStdinOption = False) -> None:
     """Give a user a new password (they are logged out everywhere)."""
     password = _read_password(password_stdin)
-    with _session() as session:
+    with cli_session() as session:
         user = accounts.set_password(
             session, user_id=_user(session, email).id, new_password=password
         )
@@ -115,7 +97,7 @@ def set_password(email: EmailOption, password_stdin: PasswordStdinOption = False
 
 def disable_user(email: EmailOption) -> None:
     """Lock a user out: no login; their sessions end and their API tokens are revoked."""
-    with _session() as session:
+    with cli_session() as session:
         user = accounts.disable_user(session, user_id=_user(session, email).id)
         typer.echo(f"disabled {user.email}")
 

@@ -4,44 +4,22 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from sqlalchemy.orm import Session
 
+from server.commands.database import cli_session
 from server.settings import get_settings
 from study import (
-    StudyError,
     create_participants,
     create_study,
     list_studies,
-    make_engine,
-    make_session_factory,
-    upgrade,
 )
 from study.export_formats import FORMATS, write_decisions
 from study.studies import get_study
 
 EXPORT_FORMATS = FORMATS
-
-
-@contextmanager
-def _session() -> Iterator[Session]:
-    """A session on the configured database, migrated to the latest schema first."""
-    url = get_settings().resolved_database_url
-    upgrade(url)
-    engine = make_engine(url)
-    try:
-        with make_session_factory(engine)() as session:
-            yield session
-    except StudyError as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(1) from None
-    finally:
-        engine.dispose()
 
 
 def _links(base_url: str | None, tokens: list[str]) -> list[str]:
@@ -81,7 +59,7 @@ def create(
             raise typer.BadParameter(f"not JSON: {exc}", param_hint="--overrides") from None
         if not isinstance(crowd_overrides, dict):
             raise typer.BadParameter("must be a JSON object", param_hint="--overrides")
-    with _session() as session:
+    with cli_session() as session:
         study = create_study(
             session,
             name=name,
@@ -110,7 +88,7 @@ def add_links(
     base_url: Annotated[str | None, typer.Option(help="default: settings")] = None,
 ) -> None:
     """Print ``n`` new participant links for an open study."""
-    with _session() as session:
+    with cli_session() as session:
         created = create_participants(session, study_id=study, n=n)
         for link in _links(base_url, [token for _, token in created]):
             typer.echo(link)
@@ -118,7 +96,7 @@ def add_links(
 
 def list_command() -> None:
     """List the studies, newest first."""
-    with _session() as session:
+    with cli_session() as session:
         for study in list_studies(session):
             typer.echo(
                 f"{study.id}\t{study.status}\t{','.join(study.scenario_order)} "
@@ -143,7 +121,7 @@ def export(
         raise typer.BadParameter(
             f"{format!r} is not one of {', '.join(EXPORT_FORMATS)}", param_hint="--format"
         )
-    with _session() as session:
+    with cli_session() as session:
         if study is not None:
             get_study(session, study_id=study)  # a clear error for an unknown id
         count = write_decisions(
