@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session
 
 from sim import DecisionRequest, EpisodeEnd, Operator, World, run_episode, scenario_config
 from sim.features import FEATURE_NAMES
+from study.filters import run_conditions
 from study.models import Decision, Run
 
 Progress = Callable[[float, str], None]
@@ -162,15 +163,10 @@ def _stored_runs(
     query = select(Run).where(
         Run.id.in_(select(Decision.run_id).where(*_decider_filter(decided_by)).distinct())
     )
-    if study_id is not None:
-        query = query.where(Run.study_id == study_id)
-    if scenario is not None:
-        query = query.where(Run.scenario == scenario)
-    if participant_id is not None:
-        query = query.where(Run.participant_id == participant_id)
-    if not include_practice:
-        query = query.where(Run.is_practice.is_(False))
-    query = query.order_by(Run.id)
+    query = query.where(
+        *run_conditions(study_id=study_id, scenario=scenario, participant_id=participant_id,
+                        include_practice=include_practice)
+    ).order_by(Run.id)
     if max_runs is not None:
         query = query.limit(max_runs)
     return list(session.scalars(query))

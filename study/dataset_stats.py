@@ -13,6 +13,7 @@ from typing import Any
 from sqlalchemy import Select, func, select
 from sqlalchemy.orm import Session
 
+from study.filters import filter_decisions
 from study.models import Decision, Run
 
 __all__ = ["dataset_stats", "reaction_time_histogram"]
@@ -29,18 +30,10 @@ def _filtered(
     decided_by: str | None,
     include_practice: bool,
 ) -> Select[Any]:
-    query = query.join(Run, Run.id == Decision.run_id)
-    if study_id is not None:
-        query = query.where(Run.study_id == study_id)
-    if scenario is not None:
-        query = query.where(Run.scenario == scenario)
-    if participant_id is not None:
-        query = query.where(Run.participant_id == participant_id)
-    if decided_by is not None:
-        query = query.where(Decision.decided_by == decided_by)
-    if not include_practice:
-        query = query.where(Run.is_practice.is_(False))
-    return query
+    return filter_decisions(
+        query, study_id=study_id, scenario=scenario, participant_id=participant_id,
+        decided_by=decided_by, include_practice=include_practice,
+    )
 
 
 def _balance(rows: list[tuple[Any, ...]]) -> dict[str, dict[str, int]]:

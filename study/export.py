@@ -15,6 +15,7 @@ from sqlalchemy import Row, select, tuple_
 from sqlalchemy.orm import Session
 
 from sim.features import CONTEXT_COLUMNS, FEATURE_NAMES
+from study.filters import filter_decisions
 from study.models import Decision, Run
 
 EXPORT_COLUMNS: tuple[str, ...] = FEATURE_NAMES + ("label",) + CONTEXT_COLUMNS + ("operator",)
@@ -87,18 +88,10 @@ def _pages(
     """Non-empty pages of result rows (``_SELECTED``), in (run, decision) order."""
     if batch < 1:
         raise ValueError(f"batch must be >= 1, got {batch}")
-    query = select(*_SELECTED).join(Run, Run.id == Decision.run_id)
-    if study_id is not None:
-        query = query.where(Run.study_id == study_id)
-    if scenario is not None:
-        query = query.where(Run.scenario == scenario)
-    if participant_id is not None:
-        query = query.where(Run.participant_id == participant_id)
-    if decided_by is not None:
-        query = query.where(Decision.decided_by == decided_by)
-    if not include_practice:
-        query = query.where(Run.is_practice.is_(False))
-    query = query.order_by(Decision.run_id, Decision.decision_index).limit(batch)
+    query = filter_decisions(
+        select(*_SELECTED), study_id=study_id, scenario=scenario,
+        participant_id=participant_id, decided_by=decided_by, include_practice=include_practice,
+    ).order_by(Decision.run_id, Decision.decision_index).limit(batch)
     # Core execution and row values: the ORM's per-row work and an OR-shaped keyset (which
     # SQLite answers by scanning the index from the start, quadratic overall) cost 4x.
     execute = session.connection().execute
