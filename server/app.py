@@ -5,7 +5,6 @@ from __future__ import annotations
 import threading
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Any
 
 import anyio.to_thread
@@ -27,9 +26,7 @@ from server.routes import (
     studies,
     users,
 )
-from server.settings import Settings, get_settings
-
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+from server.settings import STATIC_DIR, Settings, get_settings
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

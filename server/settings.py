@@ -8,6 +8,10 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+# The browser side (plain JS, no build step) lives beside the packages in the checkout;
+# giveway is installed editable (`pip install -e .`), so it is found there.
+STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
+
 
 class Settings(BaseSettings):
     """Everything the web app and its CLI commands may be configured with.

@@ -8,16 +8,15 @@ cookie remembers the visitor's participant, so a reload does not make another on
 from __future__ import annotations
 
 import html
-from pathlib import Path
 
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 
 from server.deps import SessionDep
+from server.settings import STATIC_DIR
 from study.errors import InvalidStudy, NotFound, StudyClosed
 from study.open_links import study_for_open_token, visit_open_link
 
-STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 OPEN_COOKIE_PREFIX = "gw_open_"  # + study id: the visitor's participant token
 OPEN_COOKIE_AGE_S = 30 * 24 * 3600
 NO_STORE = {"Cache-Control": "no-store"}
