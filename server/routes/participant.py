@@ -23,6 +23,12 @@ def run_summary(run: Run) -> dict[str, Any]:
     }
 
 
+def condition_name(decider: str, allow_override: bool) -> str:
+    if decider != "model":
+        return "human"
+    return "model-override" if allow_override else "model"
+
+
 def participant_state(session: Session, participant: Participant) -> dict[str, Any]:
     """What the page needs to pick its screen (docs/protocol.md, "State")."""
     runs = study.participant_runs(session, participant=participant)
@@ -35,6 +41,9 @@ def participant_state(session: Session, participant: Participant) -> dict[str, A
             "name": record.name,
             "instructions": record.instructions,
             "consent_text": record.consent_text,
+            # Who decides at each game, so the page can say so: "human", "model" (the
+            # participant watches) or "model-override" (they may answer within a window).
+            "condition": condition_name(record.decider, record.allow_override),
         },
         "consent_given": participant.consented_at is not None,
         "runs": [run_summary(run) for run in runs],

@@ -80,6 +80,10 @@ function route(state, afterRun = false) {
   const run = state.current_run;
   if (!afterRun) {
     $("study-instructions").textContent = state.study.instructions || "";
+    const condition = state.study.condition || "human";
+    $("model-instructions").hidden = condition === "human";
+    $("override-instructions").hidden = condition !== "model-override";
+    $("human-instructions").hidden = condition === "model";
     const resume = run.status === "running";
     $("start-button").textContent = `${resume ? "Resume" : "Start"}: ${runTitle(run, state)}`;
     show("instructions");

@@ -106,6 +106,7 @@ def test_without_overrides_a_participants_move_is_refused(
     with sessions() as session:
         set_condition(session, study_id=links.study_id, decider="model")
     token = links.tokens[0]
+    assert client.get(f"/api/participant/{token}").json()["study"]["condition"] == "model"
     assert client.post(f"/api/participant/{token}/consent").status_code == 200
     errors, notices = [], []
     with client.websocket_connect(f"/ws/run/{token}") as ws:

@@ -14,6 +14,7 @@ def test_state_walks_through_consent(client: TestClient, make_study: Any) -> Non
     state = client.get(f"/api/participant/{token}").json()
     assert state["consent_given"] is False
     assert state["study"]["consent_text"] == "You agree."
+    assert state["study"]["condition"] == "human"
     assert [(r["scenario"], r["practice"]) for r in state["runs"]] == [
         ("a", True),
         ("a", False),
