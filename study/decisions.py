@@ -42,7 +42,17 @@ def record_decision(
         stored = get_decision(session, run_id=run_id, decision_index=request.decision_index)
         if stored is not None:
             return _same_move(stored, move), False
-        _check_next(session, run, request)
+        try:
+            _check_next(session, run, request)
+        except WrongGame:
+            # The same game may have been committed by a concurrent submission between the
+            # two reads above: then this is a repeat, answered idempotently.
+            seed_matches = request.seed == run.seed
+            session.rollback()
+            stored = get_decision(session, run_id=run_id, decision_index=request.decision_index)
+            if stored is not None and seed_matches:
+                return _same_move(stored, move), False
+            raise
         try:
             decision = _new_decision(
                 session, run, request, move, decided_by, operator, reaction_time_ms
