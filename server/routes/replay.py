@@ -23,7 +23,8 @@ from study.replay_view import replay_run
 router = APIRouter(tags=["replay"])
 
 CACHE_RUNS = 8
-_cache: OrderedDict[tuple[int, float], bytes] = OrderedDict()
+# Keyed by database too: one process may serve (or test) several databases.
+_cache: OrderedDict[tuple[str, int, float], bytes] = OrderedDict()
 _cache_lock = threading.Lock()
 
 
@@ -42,7 +43,8 @@ def replay(
         run = get_run(session, run_id=run_id)
     if not can_read_run(actor, run):
         raise forbidden("not your run")
-    key = (run_id, frame_every_s)
+    database = session.get_bind().engine.url.render_as_string(hide_password=True)
+    key = (database, run_id, frame_every_s)
     with _cache_lock:
         body = _cache.get(key)
     if body is None:
