@@ -15,21 +15,11 @@ from learners.operator import ModelOperator
 from learners.pipelines import make_rf_pipeline
 from sim.features import FEATURE_NAMES, DecisionRequest
 from sim.operators import Operator
+from tests.requests import decision_request
 
 
 def request(**features: float) -> DecisionRequest:
-    values = {name: 1.0 for name in FEATURE_NAMES} | features
-    return DecisionRequest(
-        scenario="a",
-        seed=0,
-        decision_index=0,
-        conflict_index=0,
-        game_index=0,
-        sim_time=1.0,
-        features=values,
-        opponents=(3,),
-        urgent=True,
-    )
+    return decision_request(1.0, **features)
 
 
 @pytest.fixture(scope="module")

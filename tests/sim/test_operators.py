@@ -4,24 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from sim.features import FEATURE_NAMES, DecisionRequest
+from sim.features import DecisionRequest
 from sim.operators import BestResponse, Noisy, Operator, Threshold, bot_operator
+from tests.requests import decision_request
 
 
 def request(**features: float) -> DecisionRequest:
-    values = dict.fromkeys(FEATURE_NAMES, 0.0)
-    values.update(features)
-    return DecisionRequest(
-        scenario="a",
-        seed=0,
-        decision_index=0,
-        conflict_index=0,
-        game_index=0,
-        sim_time=1.0,
-        features=values,
-        opponents=(3,),
-        urgent=True,
-    )
+    return decision_request(0.0, **features)
 
 
 def test_best_response_assumes_a_dove_opponent():
