@@ -83,23 +83,32 @@ def create_web_session(
     return tokens
 
 
-def _live_web_session(
-    session: Session, token: str | None, now: datetime | None
-) -> tuple[WebSession, User] | None:
+def _holder_of(
+    session: Session, kind: type[WebSession] | type[ApiToken], token: str | None
+) -> tuple[Any, User] | None:
+    """The stored session or API token whose hash matches ``token``, with its user."""
     if not _plausible(token):
         return None
     assert token is not None
     token_hash = hash_secret(token)
     found = session.execute(
-        select(WebSession, User)
-        .join(User, User.id == WebSession.user_id)
-        .where(WebSession.token_hash == token_hash)
+        select(kind, User).join(User, User.id == kind.user_id).where(kind.token_hash == token_hash)
     ).one_or_none()
     if found is None:
         return None
-    web_session, user = found
-    if not secrets.compare_digest(web_session.token_hash, token_hash):
+    holder = cast(WebSession | ApiToken, found[0])
+    if not secrets.compare_digest(holder.token_hash, token_hash):
         return None
+    return holder, found[1]
+
+
+def _live_web_session(
+    session: Session, token: str | None, now: datetime | None
+) -> tuple[WebSession, User] | None:
+    found = _holder_of(session, WebSession, token)
+    if found is None:
+        return None
+    web_session, user = found
     if web_session.expires_at <= (now or utcnow()) or not user.is_active:
         return None
     return web_session, user
@@ -173,22 +182,13 @@ def user_for_api_token(
     session: Session, *, token: str | None, now: datetime | None = None
 ) -> User | None:
     """The active user whose API token this is; None if unknown, revoked or expired."""
-    if not _plausible(token):
-        return None
-    assert token is not None
-    token_hash = hash_secret(token)
-    found = session.execute(
-        select(ApiToken, User)
-        .join(User, User.id == ApiToken.user_id)
-        .where(ApiToken.token_hash == token_hash)
-    ).one_or_none()
+    found = _holder_of(session, ApiToken, token)
     if found is None:
         return None
     api_token, user = found
     now = now or utcnow()
     if (
-        not secrets.compare_digest(api_token.token_hash, token_hash)
-        or api_token.revoked_at is not None
+        api_token.revoked_at is not None
         or (api_token.expires_at is not None and api_token.expires_at <= now)
         or not user.is_active
     ):
