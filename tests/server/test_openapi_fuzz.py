@@ -3,6 +3,10 @@
 Bounded for CI: at most ``MAX_EXAMPLES`` generated requests per operation, on SQLite.
 The app is started (its lifespan migrates) by a ``TestClient`` for the whole module and
 schemathesis calls it in process through its ASGI transport.
+
+Each operation's cases come from schemathesis's public ``APIOperation.as_strategy()``
+driven by Hypothesis's ``@given``, one pytest subtest per operation: nothing here rests on
+schemathesis's pytest plugin, which reads pytest internals and broke with pytest 9.2.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from typing import Any
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import (
     content_type_conformance,
@@ -75,22 +79,30 @@ def started(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Any, Adm
         yield app, admin
 
 
-@pytest.fixture(scope="module")
-def api_schema(started: tuple[Any, Admin]) -> Any:
-    app, _ = started
-    return schemathesis.openapi.from_asgi("/api/openapi.json", app)
+def test_no_server_error_and_no_schema_violation(
+    started: tuple[Any, Admin], subtests: pytest.Subtests
+) -> None:
+    app, admin = started
+    schema = schemathesis.openapi.from_asgi("/api/openapi.json", app)
+    operations = [result.ok() for result in schema.get_all_operations()]
+    assert len(operations) >= 30, "the schema lost most of its operations"
+    for operation in operations:
+        with subtests.test(operation=operation.label):
+            fuzz_operation(operation, admin)
 
 
-schema = schemathesis.pytest.from_fixture("api_schema")
+def fuzz_operation(operation: Any, admin: Admin) -> None:
+    """Up to ``MAX_EXAMPLES`` generated requests of one operation, each call validated."""
 
+    @given(case=operation.as_strategy())
+    @settings(
+        max_examples=MAX_EXAMPLES,
+        deadline=None,
+        suppress_health_check=list(HealthCheck),
+        derandomize=True,
+        database=None,
+    )
+    def call(case: Any) -> None:
+        case.call_and_validate(headers=admin.headers(), checks=CHECKS)
 
-@schema.parametrize()
-@settings(
-    max_examples=MAX_EXAMPLES,
-    deadline=None,
-    suppress_health_check=list(HealthCheck),
-    derandomize=True,
-)
-def test_no_server_error_and_no_schema_violation(case: Any, started: tuple[Any, Admin]) -> None:
-    _, admin = started
-    case.call_and_validate(headers=admin.headers(), checks=CHECKS)
+    call()
