@@ -26,6 +26,7 @@ from server.routes import (
     studies,
     users,
 )
+from server.security_headers import SecurityHeaders
 from server.settings import STATIC_DIR, Settings, get_settings
 
 
@@ -77,6 +78,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(users.router, responses=ERROR_RESPONSES)
     app.include_router(admin_pages.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+    app.add_middleware(SecurityHeaders)
     return app
 
 
