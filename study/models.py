@@ -88,6 +88,7 @@ class Study(Base):
         CheckConstraint(_one_of("status", STUDY_STATUSES), name="status"),
         CheckConstraint("runs_per_scenario >= 1", name="runs_per_scenario"),
         CheckConstraint(_one_of("decider", DECIDERS), name="decider"),
+        CheckConstraint("idle_reminder_s >= 0", name="idle_reminder_s"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -111,6 +112,12 @@ class Study(Base):
         ForeignKey("models.id", ondelete="SET NULL"), index=True
     )
     allow_override: Mapped[bool] = mapped_column(default=False, server_default=false())
+    # Online panels (study.panels): the open link's id parameter, where finished or leaving
+    # participants are sent, and when an unanswered prompt shows a reminder (0: never).
+    panel_param: Mapped[str] = mapped_column(String(64), default="label", server_default="label")
+    completion_url: Mapped[str | None] = mapped_column(String(2000))
+    return_url: Mapped[str | None] = mapped_column(String(2000))
+    idle_reminder_s: Mapped[int] = mapped_column(Integer, default=30, server_default="30")
 
     participants: Mapped[list[Participant]] = relationship(
         back_populates="study", order_by="Participant.id", passive_deletes=True

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session
 from sim import scenario_config
 from study.errors import InvalidStudy, NotFound
 from study.models import STUDY_STATUSES, Study
+from study.panels import DEFAULT_IDLE_REMINDER_S, DEFAULT_PANEL_PARAM, checked_panel_settings
 
 ALL_SCENARIOS = "*"  # crowd_overrides key applied to every scenario
 PRACTICE = "practice"  # crowd_overrides key applied on top, to the practice run only
@@ -42,11 +43,16 @@ def create_study(
     instructions: str = "",
     consent_text: str = "",
     crowd_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    panel_param: str = DEFAULT_PANEL_PARAM,
+    completion_url: str | None = None,
+    return_url: str | None = None,
+    idle_reminder_s: int = DEFAULT_IDLE_REMINDER_S,
 ) -> Study:
     """Create an open study; every scenario is checked by building its world config.
 
     Raises :class:`InvalidStudy` for an empty name or scenario list, an unknown scenario,
-    ``runs_per_scenario < 1`` or overrides that ``sim.scenario_config`` rejects.
+    ``runs_per_scenario < 1``, overrides that ``sim.scenario_config`` rejects or panel
+    settings that ``study.panels.checked_panel_settings`` rejects.
     """
     name = name.strip()
     order = [s.strip() for s in scenarios if s.strip()]
@@ -57,6 +63,7 @@ def create_study(
     if runs_per_scenario < 1:
         raise InvalidStudy(f"runs_per_scenario must be >= 1, got {runs_per_scenario}")
     overrides = _checked_overrides(crowd_overrides or {}, order, practice_scenario)
+    panel = checked_panel_settings(panel_param, completion_url, return_url, idle_reminder_s)
     study = Study(
         name=name,
         scenario_order=order,
@@ -67,6 +74,10 @@ def create_study(
         consent_text=consent_text,
         crowd_overrides=overrides,
         status="open",
+        panel_param=panel.panel_param,
+        completion_url=panel.completion_url,
+        return_url=panel.return_url,
+        idle_reminder_s=panel.idle_reminder_s,
     )
     for scenario in order:
         _check_config(study, scenario, practice=False)

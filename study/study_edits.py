@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session
 
 from study.errors import InvalidStudy
 from study.models import Study
+from study.panels import checked_panel_settings
 from study.studies import _check_config, _checked_overrides, get_study
 
 __all__ = ["update_study"]
@@ -31,10 +32,15 @@ def update_study(
     instructions: str | None = None,
     consent_text: str | None = None,
     crowd_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    panel_param: str | None = None,
+    completion_url: str | None = None,
+    return_url: str | None = None,
+    idle_reminder_s: int | None = None,
 ) -> Study:
     """Change the given fields of a study (None: unchanged), checked as ``create_study`` does.
 
-    ``practice_scenario`` "" means "the first scenario".  Nothing is stored when a check
+    ``practice_scenario`` "" means "the first scenario"; ``completion_url`` and
+    ``return_url`` "" mean "none".  Nothing is stored when a check
     fails (:class:`InvalidStudy`).
     """
     study = get_study(session, study_id=study_id)
@@ -67,12 +73,22 @@ def update_study(
         _check_config(draft, scenario, practice=False)
     if has_practice:
         _check_config(draft, practice_at or order[0], practice=True)
+    panel = checked_panel_settings(
+        study.panel_param if panel_param is None else panel_param,
+        study.completion_url if completion_url is None else completion_url,
+        study.return_url if return_url is None else return_url,
+        study.idle_reminder_s if idle_reminder_s is None else idle_reminder_s,
+    )
     study.name = new_name
     study.scenario_order = order
     study.runs_per_scenario = runs
     study.practice = has_practice
     study.practice_scenario = practice_at
     study.crowd_overrides = checked
+    study.panel_param = panel.panel_param
+    study.completion_url = panel.completion_url
+    study.return_url = panel.return_url
+    study.idle_reminder_s = panel.idle_reminder_s
     if instructions is not None:
         study.instructions = instructions
     if consent_text is not None:

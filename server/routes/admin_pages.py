@@ -45,12 +45,15 @@ def _message(status: int, title: str, text: str) -> HTMLResponse:
 
 
 @router.get("/o/{token}")
-def open_link(
-    token: str, request: Request, session: SessionDep, label: str | None = None
-) -> Response:
-    """A visit of a study's open link: a new participant, or the visitor's own again."""
+def open_link(token: str, request: Request, session: SessionDep) -> Response:
+    """A visit of a study's open link: a new participant, or the visitor's own again.
+
+    The visitor's label (a panel's participant id) is the URL parameter named by the
+    study's ``panel_param`` (``label`` unless set, e.g. ``PROLIFIC_PID``).
+    """
     found = study_for_open_token(session, token=token)
     known = request.cookies.get(f"{OPEN_COOKIE_PREFIX}{found.id}") if found else None
+    label = request.query_params.get(found.panel_param) if found else None
     try:
         visit = visit_open_link(session, token=token, label=label, known_token=known)
     except NotFound:

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 import study
 from server.deps import ParticipantDep, SessionDep
 from study.models import Participant, Run
+from study.panels import completion_link
 
 router = APIRouter(prefix="/api/participant", tags=["participant"])
 
@@ -44,6 +45,12 @@ def participant_state(session: Session, participant: Participant) -> dict[str, A
             # Who decides at each game, so the page can say so: "human", "model" (the
             # participant watches) or "model-override" (they may answer within a window).
             "condition": condition_name(record.decider, record.allow_override),
+            # Online panels: where to go when done (code filled in) or when leaving.
+            "completion_url": completion_link(record.completion_url, participant.completion_code)
+            if current is None
+            else None,
+            "return_url": record.return_url,
+            "idle_reminder_s": record.idle_reminder_s,
         },
         "consent_given": participant.consented_at is not None,
         "runs": [run_summary(run) for run in runs],

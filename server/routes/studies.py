@@ -37,6 +37,10 @@ class StudyBody(BaseModel):
     instructions: str = Field(default="", max_length=50_000)
     consent_text: str = Field(default="", max_length=50_000)
     crowd_overrides: Overrides = Field(default_factory=dict)
+    panel_param: str = Field(default="label", max_length=64, description="open link's id param")
+    completion_url: str | None = Field(default=None, max_length=2000, description="with {code}")
+    return_url: str | None = Field(default=None, max_length=2000)
+    idle_reminder_s: int = Field(default=30, ge=0, le=3600, description="0: no reminder")
 
 
 class StudyEdit(BaseModel):
@@ -50,6 +54,10 @@ class StudyEdit(BaseModel):
     instructions: str | None = Field(default=None, max_length=50_000)
     consent_text: str | None = Field(default=None, max_length=50_000)
     crowd_overrides: Overrides | None = None
+    panel_param: str | None = Field(default=None, max_length=64)
+    completion_url: str | None = Field(default=None, max_length=2000, description='"": none')
+    return_url: str | None = Field(default=None, max_length=2000, description='"": none')
+    idle_reminder_s: int | None = Field(default=None, ge=0, le=3600)
 
 
 class LinksBody(BaseModel):
@@ -87,6 +95,10 @@ def study_json(record: Study, participants: int | None = None) -> dict[str, Any]
         "decider": record.decider,
         "decider_model_id": record.decider_model_id,
         "allow_override": record.allow_override,
+        "panel_param": record.panel_param,
+        "completion_url": record.completion_url,
+        "return_url": record.return_url,
+        "idle_reminder_s": record.idle_reminder_s,
         "participants": participants,
     }
 
@@ -114,6 +126,10 @@ def create(body: StudyBody, session: SessionDep, user: StudyManagerDep) -> dict[
             instructions=body.instructions,
             consent_text=body.consent_text,
             crowd_overrides=body.crowd_overrides,
+            panel_param=body.panel_param,
+            completion_url=body.completion_url,
+            return_url=body.return_url,
+            idle_reminder_s=body.idle_reminder_s,
         )
     return study_json(made, 0)
 
