@@ -8,9 +8,11 @@ from pathlib import Path
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-# The browser side (plain JS, no build step) lives beside the packages in the checkout;
-# giveway is installed editable (`pip install -e .`), so it is found there.
-STATIC_DIR = Path(__file__).resolve().parents[1] / "static"
+# The browser side (plain JS, no build step): `static/` beside the packages in a checkout,
+# `server/static` in an installed wheel (setup.py maps the one onto the other).
+_INSTALLED_STATIC = Path(__file__).resolve().parent / "static"
+_CHECKOUT_STATIC = Path(__file__).resolve().parents[1] / "static"
+STATIC_DIR = _INSTALLED_STATIC if _INSTALLED_STATIC.is_dir() else _CHECKOUT_STATIC
 
 
 class Settings(BaseSettings):
