@@ -73,6 +73,7 @@ class BotParticipant:
         self.reconnect_timeout_s = reconnect_timeout_s
         self.observer = observer
         self.stats = BotStats(token=token)
+        self._see: Callable[[dict[str, Any]], None] | None = getattr(operator, "see", None)
 
     @property
     def ws_url(self) -> str:
@@ -124,6 +125,8 @@ class BotParticipant:
             kind = message["type"]
             if kind == "frame":
                 self.stats.frames += 1
+                if self._see is not None:
+                    self._see(message)  # a perceptual operator watches the page
                 if running_since is None and sent_at is None:
                     running_since = time.monotonic()
             elif kind == "decision_request":
@@ -148,12 +151,16 @@ class BotParticipant:
 
     def _decision(self, message: dict[str, Any]) -> dict[str, Any]:
         request = DecisionRequest.from_json(message["request"])
-        return {
+        decision = {
             "type": "decision",
             "decision_index": message["decision_index"],
             "move": self.operator.decide(request),
             "operator": self.operator.name,
         }
+        reaction = getattr(self.operator, "last_reaction_time_ms", None)
+        if reaction is not None:  # operators with a reaction-time distribution report it
+            decision["reaction_time_ms"] = round(float(reaction), 1)
+        return decision
 
     async def _http(self, method: str, path: str) -> dict[str, Any]:
         url = f"{self.base_url}/api/participant/{self.token}{path}"

@@ -110,8 +110,20 @@ def bot_operator(name: str, seed: int = 0) -> Operator:
     """A scripted operator by name (see ``BOT_OPERATORS``).
 
     ``noisy:NAME:P`` wraps any bot; ``paper-like:K`` is participant K (0-based) of the
-    paper-like family seeded by ``seed`` (``sim.paper_operators``).
+    paper-like family seeded by ``seed`` (``sim.paper_operators``), ``perceptual:K`` of the
+    perceptual family (``sim.perceptual_operators``; it watches the scene: call its
+    ``see(snapshot)`` before each ``decide``).
     """
+    if name.startswith("perceptual:"):
+        from sim.perceptual_operators import perceptual_operator
+
+        try:
+            participant = int(name.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"perceptual:K needs a participant number, got {name!r}") from None
+        if participant < 0:
+            raise ValueError(f"perceptual:K needs a participant number >= 0, got {name!r}")
+        return perceptual_operator(participant, seed)
     if name.startswith("paper-like:"):
         from sim.paper_operators import paper_like_operator
 
@@ -128,5 +140,5 @@ def bot_operator(name: str, seed: int = 0) -> Operator:
     except KeyError:
         known = ", ".join(sorted(BOT_OPERATORS))
         raise ValueError(
-            f"unknown operator {name!r}; known: {known}, noisy:NAME:P, paper-like:K"
+            f"unknown operator {name!r}; known: {known}, noisy:NAME:P, paper-like:K, perceptual:K"
         ) from None

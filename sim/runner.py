@@ -27,6 +27,13 @@ def decision_row(request: DecisionRequest, move: str, decided_by: str) -> dict[s
     return row
 
 
+def show_scene(operator: Operator, world: World) -> None:
+    """Show the prompt's snapshot to an operator that watches the page (``see``)."""
+    see = getattr(operator, "see", None)
+    if see is not None:
+        see(world.snapshot())
+
+
 def run_episode(
     config: WorldConfig, seed: int, operator: Operator, decided_by: str = "bot"
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
@@ -38,6 +45,7 @@ def run_episode(
         if isinstance(event, EpisodeEnd):
             return event.metrics, rows
         assert isinstance(event, DecisionRequest)
+        show_scene(operator, world)
         move = operator.decide(event)
         rows.append(decision_row(event, move, decided_by))
         world.decide(move)

@@ -16,7 +16,7 @@ from rich.table import Table
 from sim import FEATURE_NAMES, DecisionRequest, EpisodeEnd, Operator, World, bot_operator
 from sim.config import SCENARIOS, scenario_config
 from sim.render_svg import render_svg
-from sim.runner import decision_row
+from sim.runner import decision_row, show_scene
 
 DECISION_COLUMNS = [
     *FEATURE_NAMES,
@@ -56,6 +56,7 @@ def play_run(
             title = f"scenario {world.config.scenario} · seed {world.seed} · first micro-conflict"
             svg.write_text(render_svg(world.map_geometry(), world.snapshot(), title=title))
             svg = None
+        show_scene(operator, world)
         move = operator.decide(event)
         rows.append(
             {**decision_row(event, move, decided_by), "run": run, "operator": operator.name}
