@@ -75,6 +75,38 @@ export class MarketRenderer {
     this.drawRobot(snapshot.robot, snapshot.conflict !== null && snapshot.conflict !== undefined);
     if (snapshot.conflict) this.drawConflict(snapshot);
     this.drawHud(snapshot);
+    this.drawn = this.drawnShapes(snapshot);
+  }
+
+  /** Where the robot and the conflict's opponents were drawn: circles in canvas pixels. */
+  drawnShapes(snapshot) {
+    const [rx, ry] = this.toCanvas(snapshot.robot.x, snapshot.robot.y);
+    const half = (Math.hypot(snapshot.robot.length, snapshot.robot.width) / 2) * this.scale;
+    const conflict = snapshot.conflict;
+    const opponents = new Set(conflict ? conflict.opponents : []);
+    return {
+      robot: { x: rx, y: ry, r: half + 3 },
+      opponents: snapshot.pedestrians.filter((p) => opponents.has(p.id)).map((p) => {
+        const [px, py] = this.toCanvas(p.x, p.y);
+        return { id: p.id, principal: p.id === conflict.principal, x: px, y: py,
+          r: Math.max(2, p.radius * this.scale) + 4 + 3 }; // the red ring and its stroke
+      }),
+    };
+  }
+
+  /** drawnShapes() as boxes {id, left, top, right, bottom} in viewport (CSS) pixels. */
+  drawnBoxes() {
+    if (!this.drawn) return [];
+    const rect = this.canvas.getBoundingClientRect();
+    const sx = rect.width / this.canvas.width;
+    const sy = rect.height / this.canvas.height;
+    const box = (id, c) => ({
+      id, left: rect.left + (c.x - c.r) * sx, top: rect.top + (c.y - c.r) * sy,
+      right: rect.left + (c.x + c.r) * sx, bottom: rect.top + (c.y + c.r) * sy,
+    });
+    const opponents = this.drawn.opponents.map((o) =>
+      box(o.principal ? "principal" : `opponent-${o.id}`, o));
+    return [box("robot", this.drawn.robot), ...opponents];
   }
 
   drawMap() {
