@@ -22,30 +22,22 @@ from typing import Any
 import anyio
 from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
+from server.frames import FrameEncoder, draw_config
 from server.live_runs import RunHandle, snapshot_hash
 from server.model_decider import ModelDecider
+from server.protocol import MessageBudget, ProtocolClose, parse_message
 from sim.features import MOVES, DecisionRequest
 from study.errors import DecisionConflict, InvalidDecision, NotPending, RunFinished, WrongGame
 
-# Close codes for fatal protocol errors (recoverable ones get an "error" message).
-CLOSE_MALFORMED = 4400  # not JSON, or not a JSON object
+# Close codes for fatal protocol errors (recoverable ones get an "error" message); the
+# message-level ones (4400, 4413, 4429) are in server/protocol.py.
 CLOSE_BAD_TOKEN = 4401  # the token cannot be a participant token
 CLOSE_CONSENT = 4403  # consent not given yet
 CLOSE_UNKNOWN = 4404  # no participant has this token
 CLOSE_CONFLICT = 4409  # nothing left to play, or another connection took over the run
-CLOSE_TOO_LARGE = 4413  # a message over settings.max_message_bytes
 
 MAX_REACTION_MS = 3_600_000.0  # an hour: anything longer is not a reaction time
 CATCH_UP_FRAMES = 3  # after a stall, advance at most this many frames' worth at once
-
-
-class ProtocolClose(Exception):
-    """Ends the connection with a close code (fatal protocol error)."""
-
-    def __init__(self, code: int, reason: str) -> None:
-        super().__init__(reason)
-        self.code = code
-        self.reason = reason
 
 
 @dataclass
@@ -54,11 +46,8 @@ class LoopConfig:
     max_message_bytes: int
     max_speed: float  # 1.0 for a participant's page; settings.max_bot_speed for bots
     run_info: dict[str, Any]  # index, scenario, practice: echoed in the "map" message
-
-
-def frame_message(snapshot: dict[str, Any]) -> str:
-    body = json.dumps(snapshot, separators=(",", ":"), allow_nan=False)
-    return '{"type":"frame",' + body[1:] if body != "{}" else '{"type":"frame"}'
+    messages_per_s: float = 20.0  # the connection's message budget (server/protocol.py)
+    message_burst: int = 200
 
 
 def decision_request_message(
@@ -106,6 +95,8 @@ class RunSession:
         self.speed = 1.0
         self.resume = asyncio.Event()
         self.ended = False
+        self.frames = FrameEncoder()  # this connection's lean frames (server/frames.py)
+        self.budget = MessageBudget(per_second=config.messages_per_s, burst=config.message_burst)
 
     async def serve(self, stop: asyncio.Event) -> None:
         """Runs until the run ends, the client leaves, or ``stop`` is set (taken over)."""
@@ -133,10 +124,11 @@ class RunSession:
         if not handle.map_message:
             geometry = await handle.call(live.map_geometry)
             info = {"type": "map", "run": self.config.run_info, **geometry}
+            info["draw"] = draw_config(live.config)
             handle.map_message = json.dumps(info, separators=(",", ":"))
         await self.ws.send_text(handle.map_message)
         snapshot = await handle.call(live.snapshot)
-        await self.ws.send_text(frame_message(snapshot))
+        await self.ws.send_text(self.frames.encode(snapshot))
         pending = live.pending
         if pending is not None:
             await self._announce(pending, snapshot)
@@ -201,7 +193,7 @@ class RunSession:
         live = self.handle.live
         event = live.advance(max_steps=steps)
         snapshot = live.snapshot()
-        return event, snapshot, frame_message(snapshot)
+        return event, snapshot, self.frames.encode(snapshot)
 
     async def _end_run(self, end: Any) -> None:
         self.ended = True
@@ -220,24 +212,8 @@ class RunSession:
             await self._dispatch(self._parse(message))
 
     def _parse(self, message: Mapping[str, Any]) -> dict[str, Any]:
-        raw = message.get("text")
-        if raw is None:
-            data = message.get("bytes") or b""
-            if len(data) > self.config.max_message_bytes:
-                raise ProtocolClose(CLOSE_TOO_LARGE, "message too large")
-            try:
-                raw = data.decode()
-            except UnicodeDecodeError:
-                raise ProtocolClose(CLOSE_MALFORMED, "messages are UTF-8 JSON") from None
-        if len(raw.encode()) > self.config.max_message_bytes:
-            raise ProtocolClose(CLOSE_TOO_LARGE, "message too large")
-        try:
-            parsed = json.loads(raw)
-        except ValueError:
-            raise ProtocolClose(CLOSE_MALFORMED, "messages must be JSON") from None
-        if not isinstance(parsed, dict):
-            raise ProtocolClose(CLOSE_MALFORMED, "messages must be JSON objects")
-        return parsed
+        self.budget.spend()
+        return parse_message(message, max_bytes=self.config.max_message_bytes)
 
     async def _dispatch(self, message: dict[str, Any]) -> None:
         kind = message.get("type")

@@ -33,6 +33,12 @@ class Settings(BaseSettings):
     snapshot_hz: float = Field(default=25.0, gt=0, le=120, description="frames per second sent")
     max_bot_speed: float = Field(default=50.0, ge=1, description="fastest bot speed-up allowed")
     max_message_bytes: int = Field(default=4096, ge=64, description="largest WebSocket message")
+    ws_messages_per_s: float = Field(
+        default=20.0, gt=0, description="run socket's message budget: refill per second"
+    )
+    ws_message_burst: int = Field(
+        default=200, ge=1, description="run socket's message budget: messages at once (4429 past)"
+    )
     simulation_threads: int = Field(
         default=2, ge=1, le=64, description="worlds stepped at once (GIL-bound: ~cores)"
     )

@@ -87,6 +87,9 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
         max_message_bytes=settings.max_message_bytes,
         max_speed=settings.max_bot_speed if seat.bot else 1.0,
         run_info=seat.run,
+        # Bots may play at a speed-up, so their budget refills that much faster.
+        messages_per_s=settings.ws_messages_per_s * (settings.max_bot_speed if seat.bot else 1.0),
+        message_burst=settings.ws_message_burst,
     )
     decider = await anyio.to_thread.run_sync(load_decider, factory, run_id)
     stop = await handle.take_over()
