@@ -89,6 +89,7 @@ class Study(Base):
         CheckConstraint("runs_per_scenario >= 1", name="runs_per_scenario"),
         CheckConstraint(_one_of("decider", DECIDERS), name="decider"),
         CheckConstraint("idle_reminder_s >= 0", name="idle_reminder_s"),
+        CheckConstraint("max_participants >= 1", name="max_participants"),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
@@ -105,6 +106,13 @@ class Study(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     # The open link /o/<token>: one participant per visit (study.open_links); sha256 only.
     open_token_hash: Mapped[str | None] = mapped_column(String(64), unique=True)
+    # Who may see and change it (study.ownership): the owner, the collaborators, admins.
+    # None (a study made from the CLI without --owner): admins only.
+    owner_id: Mapped[int | None] = mapped_column(
+        ForeignKey("users.id", ondelete="SET NULL"), index=True
+    )
+    # At most this many participants (links, open-link visits, bots); None: no cap.
+    max_participants: Mapped[int | None] = mapped_column(Integer)
     # Who decides at each game (study.conditions): the participant, or a trained model
     # (decider_model_id; None: the registry's active model) while the participant watches.
     decider: Mapped[str] = mapped_column(String(16), default="human", server_default="human")
@@ -137,11 +145,30 @@ class Participant(Base):
     consented_at: Mapped[datetime | None] = mapped_column()
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     last_seen_at: Mapped[datetime | None] = mapped_column()
+    # A bot (giveway bots, or an admin's API call): decisions stored as decided_by="bot".
+    is_bot: Mapped[bool] = mapped_column(default=False, server_default=false())
+    # Set when an experimenter releases the participant's open-link label: the next
+    # visit with that label takes the participant over (study.open_links).
+    released_at: Mapped[datetime | None] = mapped_column()
 
     study: Mapped[Study] = relationship(back_populates="participants")
     runs: Mapped[list[Run]] = relationship(
         back_populates="participant", order_by="Run.position", passive_deletes=True
     )
+
+
+class StudyCollaborator(Base):
+    """A user the owner shares a study with: they see and change it as the owner does."""
+
+    __tablename__ = "study_collaborators"
+
+    study_id: Mapped[int] = mapped_column(
+        ForeignKey("studies.id", ondelete="CASCADE"), primary_key=True
+    )
+    user_id: Mapped[int] = mapped_column(
+        ForeignKey("users.id", ondelete="CASCADE"), primary_key=True, index=True
+    )
+    added_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
 class Run(Base):
