@@ -20,6 +20,7 @@ import httpx
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 
+from server.frames import FrameDecoder
 from sim.features import DecisionRequest
 from sim.operators import Operator
 
@@ -38,6 +39,8 @@ class BotStats:
     runs: int = 0
     decisions: int = 0
     frames: int = 0
+    frame_bytes: list[int] = field(default_factory=list)  # each frame's size on the wire
+    sim_time_s: float = 0.0  # simulated seconds streamed (the last frame's clock per run)
     streaming_s: float = 0.0  # wall time the world was running (frames flowing)
     ack_ms: list[float] = field(default_factory=list)  # decision sent -> ack received
     reconnects: int = 0
@@ -118,15 +121,19 @@ class BotParticipant:
             await ws.send(json.dumps({"type": "speed", "speed": self.speed}))
         running_since: float | None = None  # from the first frame: opening may replay
         sent_at: float | None = None
+        decoder: FrameDecoder | None = None
         async for raw in ws:
             message = json.loads(raw)
             if self.observer is not None:
                 self.observer(message)
             kind = message["type"]
-            if kind == "frame":
+            if kind == "map":
+                decoder = FrameDecoder(message["draw"])  # frames are deltas per connection
+            elif kind == "frame":
                 self.stats.frames += 1
-                if self._see is not None:
-                    self._see(message)  # a perceptual operator watches the page
+                self.stats.frame_bytes.append(len(raw))
+                if self._see is not None and decoder is not None:
+                    self._see(decoder.decode(message))  # a perceptual operator watches the page
                 if running_since is None and sent_at is None:
                     running_since = time.monotonic()
             elif kind == "decision_request":
@@ -144,6 +151,8 @@ class BotParticipant:
             elif kind == "error":
                 raise BotError(f"server refused a bot message: {message}")
             elif kind == "run_end":
+                metrics = message.get("metrics", {})
+                self.stats.sim_time_s += float(metrics.get("mission_time_s", 0.0))
                 if running_since is not None:
                     self.stats.streaming_s += time.monotonic() - running_since
                 return dict(message)

@@ -371,3 +371,77 @@ function angleDiff(a, b) {
   while (d < -Math.PI) d += 2 * Math.PI;
   return d;
 }
+
+/**
+ * Rebuilds snapshots from one connection's lean frames (server/frames.py): agents come as
+ * integer rows [id, x, y, heading, vx, vy, dwelling] (cm, milliradians, cm/s) when they
+ * changed, `gone` lists the ids that left, and the path, conflict, mission and costs come
+ * only when they changed. Each agent's zones and cone are derived here from its velocity
+ * with the map's `draw.zones` parameters, by the sim's rule (sim/snapshots.py).
+ */
+export class FrameDecoder {
+  /** @param {object} draw the "draw" block of the WebSocket's "map" message */
+  constructor(draw) {
+    this.draw = draw;
+    this.rows = new Map();
+    this.parts = {};
+  }
+
+  /** The snapshot (docs/contracts.md) after `frame`, a "frame" message. */
+  decode(frame) {
+    for (const id of frame.gone || []) this.rows.delete(id);
+    for (const [id, ...row] of frame.agents || []) this.rows.set(id, row);
+    for (const key of ["path", "conflict", "pending", "done", "mission", "costs"]) {
+      if (key in frame) this.parts[key] = frame[key];
+    }
+    const { draw, parts } = this;
+    const scale = draw.quantisation.position;
+    const t = frame.t / 1000;
+    const pedestrians = [];
+    for (const id of this.rows.keys()) {
+      if (id !== draw.robot.id) pedestrians.push({ ...this.agent(id), radius: draw.pedestrian_radius });
+    }
+    const { dwelling, ...robot } = this.agent(draw.robot.id);
+    return {
+      t,
+      step: frame.step,
+      done: parts.done ?? false,
+      robot: {
+        ...robot,
+        length: draw.robot.length,
+        width: draw.robot.width,
+        path: (parts.path || []).map(([x, y]) => [x / scale, y / scale]),
+      },
+      pedestrians,
+      conflict: parts.conflict ?? null,
+      pending: parts.pending ?? false,
+      mission: { ...draw.mission, clock_s: t, ...(parts.mission || {}) },
+      costs: parts.costs || {},
+    };
+  }
+
+  agent(id) {
+    const [x, y, heading, vx, vy, dwelling] = this.rows.get(id);
+    const scale = this.draw.quantisation.position;
+    const velocity = [vx / scale, vy / scale];
+    return {
+      id,
+      x: x / scale,
+      y: y / scale,
+      heading: heading / this.draw.quantisation.angle,
+      vx: velocity[0],
+      vy: velocity[1],
+      dwelling: Boolean(dwelling),
+      zones: deriveZones(this.draw.zones, ...velocity),
+    };
+  }
+}
+
+/** An agent's personal and social space and its movement cone, from its velocity. */
+export function deriveZones(zones, vx, vy) {
+  const speed = Math.hypot(vx, vy);
+  const cone = speed > zones.cone_min_speed
+    ? { radius: zones.cone_time * speed, half_angle: zones.cone_half_angle }
+    : null;
+  return { personal: zones.personal, social: zones.social, rear_factor: zones.rear_factor, cone };
+}

@@ -1,7 +1,7 @@
 // The participant's page: consent -> instructions -> runs (practice first) -> completion
 // code. A run streams over the WebSocket described in docs/protocol.md.
 
-import { MarketRenderer, interpolate } from "./canvas.js";
+import { FrameDecoder, MarketRenderer, interpolate } from "./canvas.js";
 
 const token = decodeURIComponent(location.pathname.split("/").filter(Boolean).pop() || "");
 const apiUrl = `/api/participant/${encodeURIComponent(token)}`;
@@ -133,9 +133,10 @@ function onMessage(run, message) {
   switch (message.type) {
     case "map":
       page.renderer.setMap(message);
+      page.decoder = new FrameDecoder(message.draw); // lean frames: one decoder per connection
       break;
     case "frame":
-      page.frames = [page.frames[page.frames.length - 1], { snapshot: message, at: performance.now() }]
+      page.frames = [page.frames[page.frames.length - 1], { snapshot: page.decoder.decode(message), at: performance.now() }]
         .filter(Boolean);
       break;
     case "decision_request":

@@ -29,6 +29,7 @@ from websockets.sync.client import ClientConnection, connect
 
 import study
 from server.bot_client import BotParticipant
+from server.frames import FrameDecoder
 from sim.operators import bot_operator
 from study.models import Decision
 
@@ -118,17 +119,22 @@ def stored_moves(factory: Any) -> list[tuple[int, str]]:
         return [(int(index), str(label)) for index, label in rows]
 
 
+DECODERS: dict[int, FrameDecoder] = {}  # per connection: frames are deltas (server/frames.py)
+
+
 def until_request(ws: ClientConnection) -> tuple[dict[str, Any], dict[str, Any]]:
-    """Reads to the next decision_request; returns it with the frame just before it."""
+    """Reads to the next decision_request; returns it with the snapshot just before it."""
     frame: dict[str, Any] = {}
     while True:
         message = json.loads(ws.recv(timeout=60))
         if message["type"] == "frame":
-            frame = message
+            frame = DECODERS[id(ws)].decode(message)
         elif message["type"] == "decision_request":
             return message, frame
         else:
             assert message["type"] in ("map", "ack", "speed"), message
+            if message["type"] == "map":
+                DECODERS[id(ws)] = FrameDecoder(message["draw"])
 
 
 def play(ws: ClientConnection, n: int, moves: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -161,7 +167,7 @@ def test_a_killed_server_resumes_the_same_run_by_replay(server: Server, factory:
         again, frame_again = play(ws, 0, moves)
         assert again["decision_index"] == pending["decision_index"]
         assert again["state_hash"] == pending["state_hash"]
-        assert frame_again == frame  # the replayed world is the world that was killed
+        assert frame_again == frame  # the replayed world is the world that was killed (as drawn)
         # a kill between sending a decision and its ack: committed or not, never twice
         ws.send(json.dumps({"type": "decision", "decision_index": 3, "move": "D"}))
         moves.append("D")

@@ -1,0 +1,184 @@
+"""Lean frames: what the page needs to draw a run, the static part once, then only changes.
+
+The ``map`` message carries, beside the map geometry, a ``draw`` block: the zone and
+cone parameters, the robot's size, the pedestrians' radius, the mission's fixed facts and
+the quantisation. Each ``frame`` then carries only what changed since the previous frame
+of the same connection (docs/protocol.md, "Frames"):
+
+- agents as integer rows ``[id, x, y, heading, vx, vy, dwelling]`` — positions in
+  centimetres, velocities in cm/s, headings in milliradians — for the agents whose row
+  changed, and ``gone``: the ids no longer in the world;
+- the robot's planned ``path`` only when it was replanned; ``conflict``, ``pending``,
+  ``done``, ``mission`` and ``costs`` only when they changed.
+
+The first frame of a connection is complete. The browser (``static/js/canvas.js``,
+``FrameDecoder``) rebuilds a snapshot-shaped object from these and derives each agent's
+personal and social space and movement cone from its position, heading and velocity with
+the ``draw.zones`` parameters, as ``sim`` does (a test checks the two agree). A person on a
+phone gets well under 1 KB per frame instead of ~10 KB of JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+from sim import WorldConfig
+
+POSITION_SCALE = 100  # metres -> centimetres (and m/s -> cm/s)
+ANGLE_SCALE = 1000  # radians -> milliradians
+ROBOT_ID = -1
+
+AgentRow = tuple[int, int, int, int, int, int]  # x, y, heading, vx, vy, dwelling
+
+
+def draw_config(config: WorldConfig) -> dict[str, Any]:
+    """The ``draw`` block of the ``map`` message: everything a frame leaves out."""
+    zones = config.zones
+    return {
+        "zones": {
+            "personal": zones.personal_distance,
+            "social": zones.social_distance,
+            "rear_factor": zones.rear_factor,
+            "cone_time": zones.cone_time,
+            "cone_half_angle": zones.cone_half_angle,
+            "cone_min_speed": zones.cone_min_speed,
+        },
+        "robot": {"id": ROBOT_ID, "length": config.robot.length, "width": config.robot.width},
+        "pedestrian_radius": config.crowd.radius,
+        "mission": {"urgent": config.mission.urgent, "time_limit_s": config.time_limit_s},
+        "quantisation": {"position": POSITION_SCALE, "angle": ANGLE_SCALE},
+    }
+
+
+def _position(value: float) -> int:
+    return round(value * POSITION_SCALE)
+
+
+def _row(agent: dict[str, Any], dwelling: bool) -> AgentRow:
+    return (
+        _position(agent["x"]),
+        _position(agent["y"]),
+        round(agent["heading"] * ANGLE_SCALE),
+        _position(agent["vx"]),
+        _position(agent["vy"]),
+        int(dwelling),
+    )
+
+
+class FrameEncoder:
+    """Encodes one connection's snapshots as lean frames (keeps what it sent last)."""
+
+    def __init__(self) -> None:
+        self._rows: dict[int, AgentRow] = {}
+        self._sent: dict[str, Any] = {}
+
+    def encode(self, snapshot: dict[str, Any]) -> str:
+        """The ``frame`` message for ``snapshot`` (a ``world.snapshot()``), as JSON text."""
+        message: dict[str, Any] = {
+            "type": "frame",
+            "t": round(snapshot["t"] * 1000),
+            "step": snapshot["step"],
+        }
+        rows = {ROBOT_ID: _row(snapshot["robot"], False)}
+        for ped in snapshot["pedestrians"]:
+            rows[int(ped["id"])] = _row(ped, bool(ped["dwelling"]))
+        changed = [[pid, *row] for pid, row in rows.items() if self._rows.get(pid) != row]
+        gone = [pid for pid in self._rows if pid not in rows]
+        self._rows = rows
+        if changed:
+            message["agents"] = changed
+        if gone:
+            message["gone"] = gone
+        mission = snapshot["mission"]
+        costs = snapshot["costs"]
+        parts = {
+            "path": [[_position(x), _position(y)] for x, y in snapshot["robot"]["path"]],
+            "conflict": snapshot["conflict"],
+            "pending": snapshot["pending"],
+            "done": snapshot["done"],
+            "mission": {"delay_s": round(mission["delay_s"], 1), "cost": round(mission["cost"], 2)},
+            "costs": {key: round(value, 2) for key, value in costs.items()},
+        }
+        for key, value in parts.items():
+            if self._sent.get(key, ...) != value:
+                message[key] = value
+                self._sent[key] = value
+        return json.dumps(message, separators=(",", ":"), allow_nan=False)
+
+
+class FrameDecoder:
+    """Rebuilds snapshots from a connection's lean frames: the Python twin of
+    ``FrameDecoder`` in static/js/canvas.js (bots that watch the page, and tests).
+
+    ``decode`` returns a dict shaped like ``world.snapshot()`` (docs/contracts.md) with
+    quantised values and zones derived from the ``draw`` block, as the browser draws them.
+    """
+
+    def __init__(self, draw: dict[str, Any]) -> None:
+        self.draw = draw
+        self._rows: dict[int, list[int]] = {}
+        self._parts: dict[str, Any] = {}
+
+    def decode(self, frame: dict[str, Any]) -> dict[str, Any]:
+        for pid in frame.get("gone", []):
+            self._rows.pop(pid, None)
+        for pid, *row in frame.get("agents", []):
+            self._rows[pid] = row
+        for key in ("path", "conflict", "pending", "done", "mission", "costs"):
+            if key in frame:
+                self._parts[key] = frame[key]
+        t = frame["t"] / 1000
+        parts = self._parts
+        mission = self.draw["mission"]
+        robot = {
+            **self._agent(ROBOT_ID),
+            "length": self.draw["robot"]["length"],
+            "width": self.draw["robot"]["width"],
+            "path": [[x / POSITION_SCALE, y / POSITION_SCALE] for x, y in parts.get("path", [])],
+        }
+        robot.pop("dwelling")
+        radius = self.draw["pedestrian_radius"]
+        pedestrians = [
+            {**self._agent(pid), "radius": radius} for pid in self._rows if pid != ROBOT_ID
+        ]
+        return {
+            "t": t,
+            "step": frame["step"],
+            "done": parts.get("done", False),
+            "robot": robot,
+            "pedestrians": pedestrians,
+            "conflict": parts.get("conflict"),
+            "pending": parts.get("pending", False),
+            "mission": {**mission, "clock_s": t, **parts.get("mission", {})},
+            "costs": parts.get("costs", {}),
+        }
+
+    def _agent(self, pid: int) -> dict[str, Any]:
+        x, y, heading, vx, vy, dwelling = self._rows[pid]
+        vx_m, vy_m = vx / POSITION_SCALE, vy / POSITION_SCALE
+        return {
+            "id": pid,
+            "x": x / POSITION_SCALE,
+            "y": y / POSITION_SCALE,
+            "heading": heading / ANGLE_SCALE,
+            "vx": vx_m,
+            "vy": vy_m,
+            "dwelling": bool(dwelling),
+            "zones": derived_zones(self.draw["zones"], vx_m, vy_m),
+        }
+
+
+def derived_zones(zones: dict[str, Any], vx: float, vy: float) -> dict[str, Any]:
+    """An agent's zones as the page derives them: the sim's rule (sim/snapshots.py)."""
+    speed = math.hypot(vx, vy)
+    cone = None
+    if speed > zones["cone_min_speed"]:
+        cone = {"radius": zones["cone_time"] * speed, "half_angle": zones["cone_half_angle"]}
+    return {
+        "personal": zones["personal"],
+        "social": zones["social"],
+        "rear_factor": zones["rear_factor"],
+        "cone": cone,
+    }
