@@ -21,6 +21,16 @@ def participant_page(token: str) -> FileResponse:
     return FileResponse(STATIC_DIR / "participant.html", headers={"Cache-Control": "no-store"})
 
 
+@router.get("/favicon.ico", include_in_schema=False)
+def favicon() -> FileResponse:
+    # Browsers ask for it on every page; the pages also link the same SVG.
+    return FileResponse(
+        STATIC_DIR / "favicon.svg",
+        media_type="image/svg+xml",
+        headers={"Cache-Control": "public, max-age=86400"},
+    )
+
+
 @router.get("/api/health")
 def health() -> dict[str, str]:
     return {"status": "ok"}

@@ -2,6 +2,7 @@
 // code. A run streams over the WebSocket described in docs/protocol.md.
 
 import { FrameDecoder, MarketRenderer, interpolate } from "./canvas.js";
+import { fitStage, measureWithShown } from "./layout.js";
 
 const token = decodeURIComponent(location.pathname.split("/").filter(Boolean).pop() || "");
 const apiUrl = `/api/participant/${encodeURIComponent(token)}`;
@@ -9,12 +10,16 @@ const FATAL_CLOSE = new Set([4400, 4401, 4403, 4404, 4409, 4413]);
 const MAX_RECONNECTS = 20;
 
 const $ = (id) => document.getElementById(id);
-const screens = ["loading", "error", "consent", "instructions", "run", "between", "complete"];
+const screens = ["loading", "error", "consent", "instructions", "run", "between", "complete", "left"];
 const MOVE_TEXT = { C: "give way (C)", D: "keep going (D)" };
 const BANNER_MS = 2500; // how long "The robot decided: …" stays on screen
 const QUESTION = $("prompt-question").textContent; // the human condition's prompt
+const REDIRECT_S = 5; // the completion page sends the participant to the panel after this
+const DEFAULT_ASPECT = 4 / 3; // until the map arrives
 let bannerTimer = null;
 let countdownTimer = null;
+let reminderTimer = null;
+let redirectTimer = null;
 
 // Exposed for tests and for curious experimenters in the console.
 const page = {
@@ -26,12 +31,34 @@ const page = {
   modelDecisions: [], // {run_index, decision_index, move}: games the robot decided itself
   socket: null,
   runEnded: false,
+  layout: null, // {layout: "beside" | "below", width, height} of the canvas, CSS pixels
+  /** Where the robot and the opponents were last drawn, as viewport boxes (for tests). */
+  drawnBoxes: () => page.renderer.drawnBoxes(),
 };
 window.giveway = page;
 
 function show(name) {
   for (const s of screens) $(`screen-${s}`).hidden = s !== name;
+  document.body.classList.toggle("running", name === "run");
+  window.scrollTo(0, 0); // a new screen starts at its top (a long consent text scrolled)
+  if (name === "run") layout();
+  // Keyboard and screen-reader users start at the new screen's heading.
+  const heading = $(`screen-${name}`).querySelector("h2[tabindex]");
+  if (heading) heading.focus({ preventScroll: false });
 }
+
+/** Fits the canvas and the dock to the viewport (static/js/layout.js). */
+function layout() {
+  if ($("screen-run").hidden) return;
+  const map = page.renderer.map;
+  const aspect = map ? map.width / map.height : DEFAULT_ASPECT;
+  const extras = [$("reminder")];
+  if (page.state && page.state.study.condition === "model-override") extras.push($("override"));
+  page.layout = fitStage($("stage"), $("market"), $("dock"), aspect,
+    () => measureWithShown($("dock"), $("prompt"), extras));
+  page.renderer.fit();
+}
+window.addEventListener("resize", layout);
 
 function fail(message) {
   $("error-text").textContent = message;
@@ -70,6 +97,7 @@ function route(state, afterRun = false) {
   if (state.completed) {
     $("completion-code").textContent = state.completion_code || "";
     show("complete");
+    sendToPanel(state.study.completion_url);
     return;
   }
   if (!state.consent_given) {
@@ -133,6 +161,7 @@ function onMessage(run, message) {
   switch (message.type) {
     case "map":
       page.renderer.setMap(message);
+      layout();
       page.decoder = new FrameDecoder(message.draw); // lean frames: one decoder per connection
       break;
     case "frame":
@@ -209,6 +238,34 @@ function showBanner(move) {
   bannerTimer = setTimeout(hideBanner, BANNER_MS);
 }
 
+/** The completion page: a button to the panel, and the panel after REDIRECT_S seconds. */
+function sendToPanel(url) {
+  $("completion-go").hidden = !url;
+  if (!url) return;
+  $("completion-link").href = url;
+  let left = REDIRECT_S;
+  $("redirect-seconds").textContent = String(left);
+  clearInterval(redirectTimer);
+  redirectTimer = setInterval(() => {
+    left -= 1;
+    $("redirect-seconds").textContent = String(Math.max(0, left));
+    if (left <= 0) {
+      clearInterval(redirectTimer);
+      location.assign(url);
+    }
+  }, 1000);
+}
+
+/** Declining consent or quitting: back to the panel's return URL, if the study has one. */
+function leave() {
+  const url = page.state && page.state.study.return_url;
+  if (url) {
+    location.assign(url);
+    return;
+  }
+  show("left");
+}
+
 function hideBanner() {
   clearTimeout(bannerTimer);
   $("model-banner").hidden = true;
@@ -219,6 +276,7 @@ function showPrompt(request) {
   const override = request.model_move === "C" || request.model_move === "D";
   hideBanner();
   stopCountdown();
+  hideReminder();
   prompt.hidden = false;
   prompt.classList.toggle("override", override);
   $("prompt-question").textContent = QUESTION;
@@ -239,11 +297,31 @@ function showPrompt(request) {
       $(id).classList.toggle("suggested", $(id).dataset.move === request.model_move);
     }
   }
+  $("announce").textContent = override
+    ? `The robot suggests: ${MOVE_TEXT[request.model_move]}. Press C or D to decide yourself.`
+    : "Decision: give way (C) or keep going (D)?";
+  prompt.focus({ preventScroll: true }); // Tab then reaches the two buttons
   // The reaction time starts when the prompt is on screen: the frame after it was laid out.
   requestAnimationFrame(() => {
     pending.shownAt = performance.now();
     if (override) startCountdown(pending, Number(request.override_window_s) || 3);
+    else startReminder(pending);
   });
+}
+
+/** A gentle reminder when a prompt waits longer than the study's idle_reminder_s. */
+function startReminder(pending) {
+  const seconds = Number(page.state && page.state.study.idle_reminder_s) || 0;
+  if (seconds <= 0) return;
+  reminderTimer = setTimeout(() => {
+    if (page.pending === pending && !pending.sent) $("reminder").hidden = false;
+  }, 1000 * seconds);
+}
+
+function hideReminder() {
+  clearTimeout(reminderTimer);
+  reminderTimer = null;
+  $("reminder").hidden = true;
 }
 
 function startCountdown(pending, seconds) {
@@ -273,6 +351,7 @@ function stopCountdown() {
 
 function hidePrompt() {
   stopCountdown();
+  hideReminder();
   $("prompt").hidden = true;
   $("override").hidden = true;
   $("prompt").classList.remove("override");
@@ -291,6 +370,7 @@ function decide(move) {
   if (pending.deadline !== null && performance.now() >= pending.deadline) return; // too late
   const reaction = Math.round(performance.now() - pending.shownAt);
   pending.sent = true;
+  hideReminder();
   pending.record = { decision_index: pending.decision_index, move, reaction_time_ms: reaction };
   setChoicesEnabled(false);
   page.socket.send(JSON.stringify({ type: "decision", ...pending.record }));
@@ -311,7 +391,7 @@ function render() {
 document.addEventListener("keydown", (event) => {
   if (event.repeat || event.ctrlKey || event.metaKey || event.altKey) return;
   const key = event.key.toLowerCase();
-  if (key === "c" || key === "d") {
+  if ((key === "c" || key === "d") && page.pending) {
     event.preventDefault();
     decide(key.toUpperCase());
   }
@@ -331,6 +411,8 @@ $("consent-button").addEventListener("click", async () => {
 });
 $("start-button").addEventListener("click", startRun);
 $("next-button").addEventListener("click", startRun);
+$("decline-button").addEventListener("click", leave);
+for (const button of document.querySelectorAll(".quit-button")) button.addEventListener("click", leave);
 
 async function main() {
   try {

@@ -33,6 +33,7 @@ from study.tokens import create_api_token, list_api_tokens
 PUBLIC = {
     ("GET", "/"),
     ("GET", "/p/{token}"),
+    ("GET", "/favicon.ico"),
     ("GET", "/o/{token}"),
     ("GET", "/login"),
     ("GET", "/admin"),
