@@ -190,6 +190,16 @@ _OTHER_COLUMNS = (
         "Name of the bot or model that decided (e.g. noisy-best-response). Empty for humans.",
         nullable=True,
     ),
+    Column(
+        "participant_label",
+        "context",
+        "string",
+        "",
+        "The participant's label: the panel's participant id from the open link (the "
+        "study's panel_param, e.g. PROLIFIC_PID) or a label given to a single-use link. "
+        "Empty when none was given.",
+        nullable=True,
+    ),
 )
 
 

@@ -16,9 +16,11 @@ from sqlalchemy.orm import Session
 
 from sim.features import CONTEXT_COLUMNS, FEATURE_NAMES
 from study.filters import filter_decisions
-from study.models import Decision, Run
+from study.models import Decision, Participant, Run
 
-EXPORT_COLUMNS: tuple[str, ...] = FEATURE_NAMES + ("label",) + CONTEXT_COLUMNS + ("operator",)
+EXPORT_COLUMNS: tuple[str, ...] = (
+    FEATURE_NAMES + ("label",) + CONTEXT_COLUMNS + ("operator", "participant_label")
+)
 
 _SELECTED = (
     *(getattr(Decision, name) for name in FEATURE_NAMES),
@@ -35,6 +37,7 @@ _SELECTED = (
     Decision.decided_by,
     Decision.reaction_time_ms,
     Decision.operator,
+    Participant.external_label.label("participant_label"),
     Decision.decision_index,  # the keyset cursor, not exported
 )
 if tuple(c.name for c in _SELECTED[:-1]) != EXPORT_COLUMNS:  # rows are zipped with the names
@@ -89,9 +92,10 @@ def _pages(
     if batch < 1:
         raise ValueError(f"batch must be >= 1, got {batch}")
     query = filter_decisions(
-        select(*_SELECTED), study_id=study_id, scenario=scenario,
+        select(*_SELECTED).select_from(Decision), study_id=study_id, scenario=scenario,
         participant_id=participant_id, decided_by=decided_by, include_practice=include_practice,
-    ).order_by(Decision.run_id, Decision.decision_index).limit(batch)
+    ).join(Participant, Participant.id == Run.participant_id)  # fmt: skip
+    query = query.order_by(Decision.run_id, Decision.decision_index).limit(batch)
     # Core execution and row values: the ORM's per-row work and an OR-shaped keyset (which
     # SQLite answers by scanning the index from the start, quadratic overall) cost 4x.
     execute = session.connection().execute

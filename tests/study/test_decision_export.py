@@ -30,8 +30,9 @@ def recorded(session: Session, make_request: RequestFactory) -> list[dict]:
     for name, scenarios in (("one", ["a", "b"]), ("two", ["d"])):
         study = create_study(session, name=name, scenarios=scenarios, practice=True)
         for participant, _ in create_participants(
-            session, study_id=study.id, n=2 if name == "one" else 1
-        ):
+            session, study_id=study.id, n=2 if name == "one" else 1,
+            external_labels=["PROLIFIC-a", None] if name == "one" else ["abc"],
+        ):  # fmt: skip
             for run in participant_runs(session, participant=participant):
                 for index in range(3 if run.is_practice else 4):
                     human = index % 2 == 0
@@ -69,6 +70,7 @@ def recorded(session: Session, make_request: RequestFactory) -> list[dict]:
                             "decided_by": "human" if human else "bot",
                             "reaction_time_ms": rt,
                             "operator": None if human else "threshold",
+                            "participant_label": participant.external_label,
                             "_practice": run.is_practice,
                         }
                     )
@@ -79,8 +81,9 @@ def _strip(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in row.items() if k != "_practice"} for row in rows]
 
 
-def test_columns_are_features_label_context_and_operator() -> None:
-    assert (*FEATURE_NAMES, "label", *CONTEXT_COLUMNS, "operator") == EXPORT_COLUMNS
+def test_columns_are_features_label_context_operator_and_participant_label() -> None:
+    expected = (*FEATURE_NAMES, "label", *CONTEXT_COLUMNS, "operator", "participant_label")
+    assert expected == EXPORT_COLUMNS
 
 
 @pytest.mark.parametrize("batch", [1, 3, 5000])

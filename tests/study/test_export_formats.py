@@ -110,6 +110,7 @@ def recorded(session: Session) -> list[dict[str, Any]]:
                             "decided_by": decided_by,
                             "reaction_time_ms": rt,
                             "operator": operator,
+                            "participant_label": participant.external_label,
                             "_practice": run.is_practice,
                         }
                     )
@@ -220,6 +221,7 @@ def _synthetic(n: int | None, operator: str | None = "bot x") -> Iterator[dict[s
             decided_by="bot",
             reaction_time_ms=None,
             operator=operator,
+            participant_label="PROLIFIC-1",
         )
         yield row
 
