@@ -34,6 +34,14 @@ function studyForm(study, onSave) {
   const instructions = h("textarea", { id: "study-instructions" }, study.instructions || "");
   const overrides = h("textarea", { id: "study-overrides", placeholder: '{"*": {"crowd_size": 30}, "b": {"crowd_size": 60}}' },
     JSON.stringify(study.crowd_overrides || {}, null, 1));
+  const panelParam = h("input", { id: "study-panel-param", value: study.panel_param || "label",
+    title: "the open link's URL parameter carrying the panel's participant id" });
+  const completionUrl = h("input", { id: "study-completion-url", value: study.completion_url || "",
+    placeholder: "https://app.prolific.com/submissions/complete?cc={code}" });
+  const returnUrl = h("input", { id: "study-return-url", value: study.return_url || "",
+    placeholder: "optional: where those who decline or quit go" });
+  const idle = h("input", { id: "study-idle-reminder", type: "number", min: "0", max: "3600",
+    value: String(study.idle_reminder_s ?? 30) });
   const message = h("p", { class: "error", id: "study-error" });
   const form = h("form", { class: "card stack", id: "study-form" },
     h("div", { class: "grid" },
@@ -41,6 +49,9 @@ function studyForm(study, onSave) {
       field("Practice scenario", practiceScenario), h("label", { class: "inline" }, practice, "Practice run first")),
     field("Consent text", consent), field("Instructions", instructions),
     field("Crowd size overrides (JSON: \"*\", a scenario, or \"practice\" → scenario_config keywords)", overrides),
+    h("fieldset", { class: "grid", id: "panel-settings" }, h("legend", {}, "Online panel (docs/experimenters.md)"),
+      field("Panel id parameter", panelParam), field("Completion URL (with {code})", completionUrl),
+      field("Return URL", returnUrl), field("Idle reminder after (s, 0: never)", idle)),
     h("div", { class: "row" }, h("button", { class: "primary", type: "submit", id: "study-save" }, "Save")), message);
   form.addEventListener("submit", async (event) => {
     event.preventDefault();
@@ -57,6 +68,8 @@ function studyForm(study, onSave) {
       runs_per_scenario: Number(runs.value), practice: practice.checked,
       practice_scenario: practiceScenario.value.trim(), consent_text: consent.value,
       instructions: instructions.value, crowd_overrides: crowd,
+      panel_param: panelParam.value.trim(), completion_url: completionUrl.value.trim(),
+      return_url: returnUrl.value.trim(), idle_reminder_s: Number(idle.value),
     };
     try {
       await onSave(body);
@@ -95,7 +108,7 @@ export async function studyView(view, studyId) {
     study.has_open_link ? "An open link exists (make a new one to see it again; the old one then stops working)." : "No open link.");
   const makeOpen = async () => {
     const made = await post(`/api/studies/${studyId}/open-link`);
-    openLink.textContent = `${made.url}\n${made.example}`;
+    openLink.textContent = `${made.url}\n${made.url}?${study.panel_param}=PANEL-ID`;
   };
   const toggle = async () => {
     await post(`/api/studies/${studyId}/${study.status === "open" ? "close" : "reopen"}`);
@@ -112,7 +125,7 @@ export async function studyView(view, studyId) {
       linkError, links,
       h("div", { class: "row" }, h("button", { class: "small", id: "make-open-link", onclick: makeOpen }, "Make an open link"),
         study.has_open_link ? h("button", { class: "small danger", onclick: async () => { await del(`/api/studies/${studyId}/open-link`); studyView(view, studyId); } }, "Remove the open link") : null,
-        h("span", { class: "muted" }, "One URL for a panel: each visit makes a participant; ?label=ID resumes that ID.")),
+        h("span", { class: "muted" }, `One URL for a panel: each visit makes a participant; ?${study.panel_param}=ID resumes that ID.`)),
       openLink),
     await conditionCard(study, () => studyView(view, studyId)),
     h("h3", {}, "Settings"),
