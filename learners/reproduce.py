@@ -1,11 +1,14 @@
 """``giveway reproduce``: the paper's whole method, end to end, with scripted operators.
 
-:func:`reproduce` records a training set and per-scenario test decisions from paper-like
-bot operators (:mod:`learners.reproduce_data`), fits the paper's preprocessing, random
-forest, SVM and NEAT (three regimes, simplification's champion chosen, §5), scores each
-model per scenario (Table 4) and writes ``report.json`` (this run beside the paper's
-numbers; no wall-clock values, so the same seed gives the same file), ``timings.json``,
-``report.html`` (:mod:`learners.reproduce_report`), the decision tables and the models.
+:func:`reproduce` records a training set and per-scenario test decisions from a family
+of bot operators (:mod:`learners.reproduce_data`: perceptual by default, or paper-like),
+fits the paper's preprocessing, random forest, SVM and NEAT (three regimes,
+simplification's champion chosen, §5), scores each model per scenario (Table 4), leaves
+each participant out in turn, compares each learner on the unseen scenario c with each
+operator's own consistency (:mod:`learners.reproduce_analysis`) and writes
+``report.json`` (this run beside the paper's numbers; no wall-clock values, so the same
+seed gives the same file), ``timings.json``, ``report.html``
+(:mod:`learners.reproduce_report`), the decision tables and the models.
 """
 
 from __future__ import annotations
@@ -32,9 +35,17 @@ from learners.neat_classifier import NEATClassifier
 from learners.neat_config import Regime
 from learners.pipelines import make_preprocessing, make_rf_pipeline, make_svm_pipeline
 from learners.report import info_gain_section, json_ready, neat_section, rf_section, svm_section
-from learners.reproduce_data import Phase, record_phase, train_quotas
+from learners.reproduce_analysis import (
+    ceiling_section,
+    cue_proxies,
+    lopo_section,
+    pca_components,
+    replay,
+)
+from learners.reproduce_data import FAMILIES, Phase, record_phase_pools, train_quotas
 from sim.features import FEATURE_NAMES
 from sim.paper_operators import INFORMATIVE, UNINFORMATIVE, paper_like_profile
+from sim.perceptual_operators import perceptual_profile
 
 __all__ = ["PAPER", "ReproduceConfig", "reproduce"]
 
@@ -43,7 +54,8 @@ REGIMES: tuple[Regime, ...] = ("complexification", "simplification", "blended")
 CHOSEN_REGIME: Regime = "simplification"
 MODELS = ("svm", "rf", "neat")  # Table 4's row order
 _NEAT_SHARE = {"complexification": 1.0, "simplification": 2.5, "blended": 1.5}  # relative cost
-REPORT_VERSION = 1
+REPORT_VERSION = 2
+UNSEEN = "c"  # the scenario no model trains on
 
 # The paper's numbers (human operators), for the report to put beside this run's.
 PAPER: dict[str, Any] = {
@@ -82,14 +94,25 @@ class ReproduceConfig:
     generations: int = 150  # NEAT, Table 2
     cv_folds: int = 10
     quick: bool = False
+    operators: str = "perceptual"  # the family, one of learners.reproduce_data.FAMILIES
+    lopo_population: int = 200  # NEAT in each leave-one-participant-out fold
+    lopo_generations: int = 50
+
+    def __post_init__(self) -> None:
+        if self.operators not in FAMILIES:
+            raise ValueError(f"operators must be one of {FAMILIES}, got {self.operators!r}")
 
     @classmethod
-    def paper(cls, *, participants: int = 12, seed: int = 0) -> ReproduceConfig:
+    def paper(
+        cls, *, participants: int = 12, seed: int = 0, operators: str = "perceptual"
+    ) -> ReproduceConfig:
         """The paper's settings."""
-        return cls(participants=participants, seed=seed)
+        return cls(participants=participants, seed=seed, operators=operators)
 
     @classmethod
-    def quick_look(cls, *, participants: int = 12, seed: int = 0) -> ReproduceConfig:
+    def quick_look(
+        cls, *, participants: int = 12, seed: int = 0, operators: str = "perceptual"
+    ) -> ReproduceConfig:
         """A first look in a few minutes: fewer crossings, a small and short NEAT run."""
         return cls(
             participants=participants,
@@ -99,15 +122,19 @@ class ReproduceConfig:
             population=60,
             generations=12,
             quick=True,
+            operators=operators,
+            lopo_population=40,
+            lopo_generations=8,
         )
 
     def phases(self) -> tuple[Phase, Phase]:
         """The training phase (90 % a and b, 10 % d) and the test phase (a, b, c, d alike)."""
         train = train_quotas(self.train_decisions)
         test = dict.fromkeys("abcd", self.test_decisions)
+        family = self.operators
         return (
-            Phase("train", train, self.participants, self.seed, self.min_crossings),
-            Phase("test", test, self.participants, self.seed, self.min_crossings),
+            Phase("train", train, self.participants, self.seed, self.min_crossings, family),
+            Phase("test", test, self.participants, self.seed, self.min_crossings, family),
         )
 
 
@@ -146,6 +173,7 @@ def _expected_crossings(config: ReproduceConfig) -> int:
 def _weights(config: ReproduceConfig) -> dict[str, float]:
     """Rough seconds per stage on a 2-core machine, for an even progress bar."""
     neat = max(config.population * config.generations / (500 * 150), 0.01) * 60.0
+    lopo_neat = config.lopo_population * config.lopo_generations / (500 * 150) * 60.0
     return {
         "record": 2.0 * _expected_crossings(config),
         "preprocess": 1.0,
@@ -153,6 +181,8 @@ def _weights(config: ReproduceConfig) -> dict[str, float]:
         "svm": 40.0,
         **{f"neat-{r}": neat * _NEAT_SHARE[r] for r in REGIMES},
         "score": 2.0,
+        "lopo": config.participants * (1.0 + lopo_neat * _NEAT_SHARE[CHOSEN_REGIME]),
+        "ceiling": 2.0,
     }
 
 
@@ -249,37 +279,52 @@ def _dataset_summary(frame: pd.DataFrame) -> dict[str, Any]:
     }
 
 
-def _info_gain(section: dict[str, Any]) -> dict[str, Any]:
-    """The learners' IG section with the paper's value and the operators' role per feature."""
+def _info_gain(section: dict[str, Any], family: str) -> dict[str, Any]:
+    """The learners' IG section with the paper's value and the operators' use of each feature."""
     for row in section["features"]:
         name = row["feature"]
         row["paper"] = PAPER["info_gain"].get(name, 0.0)
         row["role"] = (
-            "informative"
+            "not read"  # perceptual operators read the page, never a feature
+            if family == "perceptual"
+            else "informative"
             if name in INFORMATIVE
             else "uninformative"
             if name in UNINFORMATIVE
             else "other"
         )
     gains = {row["feature"]: row["info_gain"] for row in section["features"]}
-    pairs = [gains[i] > gains[u] for i in INFORMATIVE for u in UNINFORMATIVE]
+    order = [row["feature"] for row in section["features"]]
+    paper_top = list(PAPER["info_gain"])
     section["ranking"] = {
-        "order": [row["feature"] for row in section["features"]],
-        "top_is_informative": section["features"][0]["feature"] in INFORMATIVE,
-        "informative_mean": float(np.mean([gains[f] for f in INFORMATIVE])),
-        "uninformative_mean": float(np.mean([gains[f] for f in UNINFORMATIVE])),
-        "pairs_ordered": float(np.mean(pairs)),  # share of (informative, uninformative) pairs
+        "order": order,
+        "selected": [row["feature"] for row in section["features"] if row["selected"]],
+        "paper_top5_in_top5": sum(f in order[:5] for f in paper_top),
+        "paper_top5_mean": float(np.mean([gains[f] for f in paper_top])),
+        "paper_dropped_mean": float(np.mean([gains[f] for f in PAPER["info_gain_dropped"]])),
     }
+    if family == "paper-like":
+        pairs = [gains[i] > gains[u] for i in INFORMATIVE for u in UNINFORMATIVE]
+        section["ranking"] |= {
+            "top_is_informative": order[0] in INFORMATIVE,
+            "informative_mean": float(np.mean([gains[f] for f in INFORMATIVE])),
+            "uninformative_mean": float(np.mean([gains[f] for f in UNINFORMATIVE])),
+            "pairs_ordered": float(np.mean(pairs)),  # share of (informative, uninformative)
+        }
     return section
 
 
 def _operators(config: ReproduceConfig) -> list[dict[str, Any]]:
-    out = []
+    out: list[dict[str, Any]] = []
     for p in range(config.participants):
+        name = f"p{p + 1:02d}"
+        if config.operators == "perceptual":
+            out.append({"participant": name, **perceptual_profile(p, config.seed).traits()})
+            continue
         profile = paper_like_profile(p, config.seed)
         out.append(
             {
-                "participant": f"p{p + 1:02d}",
+                "participant": name,
                 "weights": dict(profile.weights),
                 "scales": dict(profile.scales),
                 "bias": profile.bias,
@@ -289,29 +334,21 @@ def _operators(config: ReproduceConfig) -> list[dict[str, Any]]:
     return out
 
 
-def _oracle_accuracy(frame: pd.DataFrame, seed: int) -> float:
+def _oracle_accuracy(frame: pd.DataFrame, config: ReproduceConfig) -> float:
     """How often each operator's own most likely move is the move it made (the ceiling)."""
-    correct = []
-    profiles: dict[str, Any] = {}
-    for participant, label, features in zip(
-        frame["participant"],
-        frame["label"],
-        frame[list(FEATURE_NAMES)].to_dict("records"),
-        strict=True,
-    ):
-        if participant not in profiles:
-            profiles[participant] = paper_like_profile(int(participant[1:]) - 1, seed)
-        likely = "D" if profiles[participant].p_defect(features) > 0.5 else "C"
-        correct.append(likely == label)
-    return float(np.mean(correct))
+    p, _ = replay(frame, config.operators, config.seed)
+    likely = np.where(p > 0.5, "D", "C")
+    return float(np.mean(likely == frame["label"].astype(str).to_numpy()))
 
 
 def _record(
     config: ReproduceConfig, out: Path, jobs: int, stages: _Stages
-) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The training and test decisions, also written as CSV beside the report."""
+) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    """The training and test decisions (written as CSV beside the report) and every
+    decision played in the unseen scenario during the test phase (for the ceiling)."""
     expected = _expected_crossings(config)
     frames: list[pd.DataFrame] = []
+    pools: list[pd.DataFrame] = []
     with stages.stage("record", "recording decisions"):
         for phase in config.phases():
             before = sum(int(f["run"].nunique()) for f in frames)
@@ -322,11 +359,14 @@ def _record(
                 message = f"recording {phase.name} decisions: crossing {done}/{scheduled}"
                 stages.report("record", min((before + done) / expected, 0.99), message)
 
-            frames.append(record_phase(phase, jobs=jobs, done=crossed))
+            kept, pool = record_phase_pools(phase, jobs=jobs, done=crossed)
+            frames.append(kept)
+            pools.append(pool)
     train, test = frames
+    unseen = pools[1][pools[1]["scenario"] == UNSEEN].reset_index(drop=True)
     train.to_csv(out / "decisions_train.csv", index=False)
     test.to_csv(out / "decisions_test.csv", index=False)
-    return train, test
+    return train, test, unseen
 
 
 def _fit_rf_svm(
@@ -383,6 +423,85 @@ def _save_models(
         )
 
 
+def _lopo(
+    config: ReproduceConfig,
+    X: NDArray[np.float64],
+    y: NDArray[np.str_],
+    participants: NDArray[np.str_],
+    sections: Mapping[str, Any],
+    jobs: int,
+    stages: _Stages,
+) -> dict[str, Any]:
+    """Leave each participant out in turn: RF and SVM as chosen on all, NEAT's champion regime."""
+    seed = config.seed
+    best = sections["svm"]["best"]
+    estimators = {
+        "rf": make_rf_pipeline(sizes=(sections["rf"]["best_n_estimators"],), seed=seed),
+        "svm": make_svm_pipeline(
+            C_grid=(2.0 ** best["log2_C"],), gamma_grid=(2.0 ** best["log2_gamma"],), seed=seed
+        ),
+        "neat": NEATClassifier(
+            regime=CHOSEN_REGIME,
+            population_size=config.lopo_population,
+            generations=config.lopo_generations,
+            seed=seed,
+        ),
+    }
+    with stages.stage("lopo", "leaving one participant out"):
+        result = lopo_section(
+            estimators,
+            X,
+            y,
+            participants,
+            n_jobs=jobs if jobs > 1 else None,
+            done=lambda name: stages.report("lopo", 0.0, f"leave-one-out: {name} done"),
+        )
+    return {
+        "models": result,
+        "neat_budget": {
+            "population": config.lopo_population,
+            "generations": config.lopo_generations,
+            "regime": CHOSEN_REGIME,
+        },
+        "paper_cv": {m: sections["cv"][m]["paper"] for m in ("rf", "svm")},
+        "this_run_cv": {m: sections["cv"][m]["accuracy"] for m in ("rf", "svm")},
+    }
+
+
+def _operators_section(
+    config: ReproduceConfig, train: pd.DataFrame, test: pd.DataFrame
+) -> dict[str, Any]:
+    section: dict[str, Any] = {
+        "family": config.operators,
+        "model": "perceptual (sim.perceptual_operators)"
+        if config.operators == "perceptual"
+        else "paper-like (sim.paper_operators)",
+        "participants": _operators(config),
+        "oracle_accuracy": {
+            "train": _oracle_accuracy(train, config),
+            "test": _oracle_accuracy(test, config),
+        },
+    }
+    if config.operators == "paper-like":
+        section |= {"informative": list(INFORMATIVE), "uninformative": list(UNINFORMATIVE)}
+    else:
+        section["reaction_time_ms"] = {
+            "median": float(np.median(train["reaction_time_ms"].astype(float))),
+            "p90": float(np.percentile(train["reaction_time_ms"].astype(float), 90)),
+        }
+    return section
+
+
+def _pca(prep: Any, X: NDArray[np.float64], y: NDArray[np.str_], ig: Mapping[str, Any]) -> Any:
+    selected = [f for f in FEATURE_NAMES if f in ig["ranking"]["selected"]]
+    return {
+        "n_components": int(prep["pca"].n_components_),
+        "explained_variance_ratio": prep["pca"].explained_variance_ratio_all_.tolist(),
+        "input_features": selected,
+        "components": pca_components(prep, X, y, selected),
+    }
+
+
 def reproduce(
     out_dir: str | Path,
     config: ReproduceConfig | None = None,
@@ -390,12 +509,12 @@ def reproduce(
     jobs: int = 1,
     progress: Progress | None = None,
 ) -> dict[str, Any]:
-    """Run the paper's protocol with paper-like operators; write and return the report.
+    """Run the paper's protocol with scripted operators; write and return the report.
 
-    ``jobs`` worker processes play crossings and run the NEAT regimes, and threads fit
-    the forests and the SVM grid; the report is the same for any ``jobs``.  Workers are
-    started by a fork server, so a script that calls this with ``jobs`` > 1 needs the
-    ``if __name__ == "__main__":`` guard.
+    ``jobs`` worker processes play crossings and run the NEAT regimes and the
+    leave-one-participant-out folds, and threads fit the forests and the SVM grid; the
+    report is the same for any ``jobs``.  Workers are started by a fork server, so a
+    script that calls this with ``jobs`` > 1 needs the ``if __name__ == "__main__":`` guard.
     """
     config = config or ReproduceConfig.paper()
     jobs = max(int(jobs), 1)
@@ -407,7 +526,7 @@ def reproduce(
     stages = _Stages(progress, weights)
     wall = time.perf_counter()
 
-    train_frame, test_frame = _record(config, out, jobs, stages)
+    train_frame, test_frame, unseen_frame = _record(config, out, jobs, stages)
     X_frame, y, meta = load_decisions(train_frame)
     X = X_frame.to_numpy(dtype=np.float64)
     Xt_frame, yt, meta_t = load_decisions(test_frame)
@@ -416,7 +535,9 @@ def reproduce(
 
     with stages.stage("preprocess", "information gain, PCA"):
         prep = make_preprocessing().fit(X, y)
-        ig = _info_gain(info_gain_section(prep["select"], FEATURE_NAMES))
+        ig = _info_gain(info_gain_section(prep["select"], FEATURE_NAMES), config.operators)
+        ig["cue_proxies"] = cue_proxies(train_frame)
+        pca = _pca(prep, X, y, ig)
     models, sections = _fit_rf_svm(X, y, config, jobs, stages)
     neat_models = _train_neat(X, y, config, jobs, stages)
     models["neat"] = neat_models[CHOSEN_REGIME]
@@ -431,35 +552,31 @@ def reproduce(
         accuracies = table["accuracy"] | {f"neat-{r}": a for r, a in by_regime.items()}
         saved = models | {f"neat-{r}": m for r, m in neat_models.items()}
         _save_models(saved, out, digest, accuracies, config.seed)
+    participants = meta["participant"].to_numpy(dtype=str)
+    lopo = _lopo(config, X, y, participants, sections, jobs, stages)
+    with stages.stage("ceiling", "each learner against each operator's consistency"):
+        trained = {m: models[m] for m in MODELS}
+        ceiling = ceiling_section(unseen_frame, trained, config.operators, config.seed)
+        ceiling["paper_table4"] = {m: PAPER["table4"][m][UNSEEN] for m in MODELS}
 
     report = json_ready(
         {
             "report_version": REPORT_VERSION,
             "config": asdict(config),
             "paper": PAPER,
-            "operators": {
-                "model": "paper-like (sim.paper_operators)",
-                "informative": list(INFORMATIVE),
-                "uninformative": list(UNINFORMATIVE),
-                "participants": _operators(config),
-                "oracle_accuracy": {
-                    "train": _oracle_accuracy(train_frame, config.seed),
-                    "test": _oracle_accuracy(test_frame, config.seed),
-                },
-            },
+            "operators": _operators_section(config, train_frame, test_frame),
             "dataset": {
                 "train": _dataset_summary(train_frame),
                 "test": _dataset_summary(test_frame),
                 "fingerprint": digest,
             },
             "info_gain": ig,
-            "pca": {
-                "n_components": int(prep["pca"].n_components_),
-                "explained_variance_ratio": prep["pca"].explained_variance_ratio_all_.tolist(),
-            },
+            "pca": pca,
             **sections,
             "neat": neat,
             "table4": table,
+            "lopo": lopo,
+            "ceiling": ceiling,
         }
     )
     (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")

@@ -1,4 +1,9 @@
-"""The paper's data protocol (§3, §6) with paper-like bot operators in place of people.
+"""The paper's data protocol (§3, §6) with scripted bot operators in place of people.
+
+The operators are a family (:data:`FAMILIES`): ``perceptual`` (the default, deciding from
+what the page shows, :mod:`sim.perceptual_operators`) or ``paper-like`` (deciding from
+five of the 13 features, :mod:`sim.paper_operators`).  Perceptual rows also keep the
+scene's cues (``scene_*`` columns) and the reaction time, so a decision can be replayed.
 
 A *phase* (``train`` or ``test``) asks each scenario for a quota of decisions.  Crossings
 of a scenario are played round-robin by the participants (each crossing by a fresh noise
@@ -22,15 +27,25 @@ import numpy as np
 import pandas as pd
 
 from sim.config import scenario_config
+from sim.operators import Operator
 from sim.paper_operators import paper_like_operator
-from sim.runner import run_episode
+from sim.perceptual_operators import PerceptualOperator, perceptual_operator
+from sim.perceptual_scene import Scene
+from sim.runner import decision_row, show_scene
+from sim.world import EpisodeEnd, World
 
 __all__ = [
+    "FAMILIES",
+    "SCENE_COLUMNS",
     "Crossing",
     "Phase",
     "record_phase",
+    "record_phase_pools",
     "train_quotas",
 ]
+
+FAMILIES = ("perceptual", "paper-like")
+SCENE_COLUMNS = tuple(f"scene_{name}" for name in Scene.__dataclass_fields__)
 
 PHASES = ("train", "test")
 STUDY = "reproduce"
@@ -57,10 +72,13 @@ class Phase:
     participants: int
     seed: int
     min_crossings: int = 1  # per participant and scenario
+    operators: str = "perceptual"  # the family, one of FAMILIES
 
     def __post_init__(self) -> None:
         if self.name not in PHASES:
             raise ValueError(f"phase must be one of {PHASES}, got {self.name!r}")
+        if self.operators not in FAMILIES:
+            raise ValueError(f"operators must be one of {FAMILIES}, got {self.operators!r}")
         if self.participants < 1 or self.min_crossings < 0:
             raise ValueError("need participants >= 1 and min_crossings >= 0")
 
@@ -75,6 +93,7 @@ class Crossing:
     participant: int
     world_seed: int
     family_seed: int  # seed of the operator family
+    operators: str = "perceptual"  # the family, one of FAMILIES
 
     @property
     def run(self) -> str:
@@ -92,13 +111,40 @@ def crossing(phase: Phase, scenario: str, index: int) -> Crossing:
     participant = (index + max(offset, 0)) % phase.participants
     entropy = [phase.seed, _code(phase.name), _code(scenario), index]
     world_seed = int(np.random.SeedSequence(entropy).generate_state(1)[0] & 0x7FFFFFFF)
-    return Crossing(phase.name, scenario, index, participant, world_seed, phase.seed)
+    return Crossing(
+        phase.name, scenario, index, participant, world_seed, phase.seed, phase.operators
+    )
+
+
+def crossing_operator(job: Crossing) -> Operator:
+    """The crossing's participant, of the crossing's family."""
+    if job.operators == "perceptual":
+        return perceptual_operator(job.participant, job.family_seed)
+    return paper_like_operator(job.participant, job.family_seed, stream=job.world_seed)
+
+
+def _episode(job: Crossing, operator: Operator) -> list[dict[str, Any]]:
+    """The crossing's decision rows; a perceptual operator's with its cues and RT."""
+    world = World(scenario_config(job.scenario)).reset(seed=job.world_seed)
+    rows: list[dict[str, Any]] = []
+    while not isinstance(event := world.advance(), EpisodeEnd):
+        assert event is not None
+        show_scene(operator, world)
+        move = operator.decide(event)
+        row = decision_row(event, move, "bot")
+        if isinstance(operator, PerceptualOperator) and operator.last_scene is not None:
+            cues = operator.last_scene.to_json()
+            row.update({f"scene_{k}": v for k, v in cues.items()})
+            row["reaction_time_ms"] = operator.last_reaction_time_ms
+        rows.append(row)
+        world.decide(move)
+    return rows
 
 
 def play_crossing(job: Crossing) -> list[dict[str, Any]]:
     """Play one crossing with its participant; the decision rows with their context."""
-    operator = paper_like_operator(job.participant, job.family_seed, stream=job.world_seed)
-    _, rows = run_episode(scenario_config(job.scenario), job.world_seed, operator)
+    operator = crossing_operator(job)
+    rows = _episode(job, operator)
     for row in rows:
         row.update(
             study=STUDY,
@@ -162,8 +208,15 @@ def record_phase(phase: Phase, *, jobs: int = 1, done: CrossingDone | None = Non
     scenario, seed, …) plus ``operator`` and ``phase``; the order is scenario, then run,
     then decision.  The same phase gives the same table whatever ``jobs`` is.
     """
+    return record_phase_pools(phase, jobs=jobs, done=done)[0]
+
+
+def record_phase_pools(
+    phase: Phase, *, jobs: int = 1, done: CrossingDone | None = None
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`record_phase` and the whole pool it drew from (every decision played)."""
     runner = _Runner(jobs, done)
-    frames = []
+    kept, pools = [], []
     try:
         for scenario, quota in phase.quotas.items():
             if quota <= 0:
@@ -171,9 +224,10 @@ def record_phase(phase: Phase, *, jobs: int = 1, done: CrossingDone | None = Non
             pool = _scenario_pool(phase, scenario, quota, runner)
             rng = np.random.default_rng([phase.seed, _code(phase.name), _code(scenario), 99])
             keep = np.sort(rng.choice(len(pool), size=quota, replace=False))
-            frames.append(pd.DataFrame([pool[i] for i in keep]))
+            kept.append(pd.DataFrame([pool[i] for i in keep]))
+            pools.append(pd.DataFrame(pool))
     finally:
         runner.close()
-    if not frames:
+    if not kept:
         raise ValueError("the phase asks for no decisions")
-    return pd.concat(frames, ignore_index=True)
+    return pd.concat(kept, ignore_index=True), pd.concat(pools, ignore_index=True)

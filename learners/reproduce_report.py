@@ -239,6 +239,26 @@ def _summary(report: Mapping[str, Any], timings: Mapping[str, Any] | None) -> st
 
 def _operators(report: Mapping[str, Any]) -> str:
     ops = report["operators"]
+    oracle = ops["oracle_accuracy"]
+    ceiling = (
+        f"Its own most likely move matches its actual move in {_pct(oracle['train'])} of the "
+        f"training and {_pct(oracle['test'])} of the test decisions, about the best a learner "
+        "could do.</p>"
+    )
+    if ops.get("family") == "perceptual":
+        traits = [k for k in ops["participants"][0] if k != "participant"]
+        rows = [[p["participant"], *(_num(p[t], 2) for t in traits)] for p in ops["participants"]]
+        rt = ops["reaction_time_ms"]
+        return (
+            "<p>Each scripted participant decides only from what its page shows at the prompt: "
+            "the opponent's gap and closing speed, whether the opponent's movement cone covers "
+            "the robot's path, how many people are near, the mission clock, the urgent banner "
+            "and the delay. It never reads a payoff or any of the 13 features "
+            "(sim/perceptual_operators.py, docs/reproduce.md). Reaction times: median "
+            f"{rt['median']:.0f} ms, 90th percentile {rt['p90']:.0f} ms. "
+            + ceiling
+            + _table(["participant", *traits], rows)
+        )
     names = ops["informative"]
     rows = [
         [
@@ -249,14 +269,12 @@ def _operators(report: Mapping[str, Any]) -> str:
         ]
         for p in ops["participants"]
     ]
-    oracle = ops["oracle_accuracy"]
     return (
         "<p>Each scripted participant plays D with probability lapse/2 + (1 − lapse)·σ(bias + "
         "Σ w·log(1 + x/scale)) over the five features below and nothing else "
         "(docs/reproduce.md). "
-        f"Its own most likely move matches its actual move in {_pct(oracle['train'])} of the "
-        f"training and {_pct(oracle['test'])} of the test decisions, about the best a learner "
-        "could do.</p>" + _table(["participant", *(f"w {n}" for n in names), "bias", "lapse"], rows)
+        + ceiling
+        + _table(["participant", *(f"w {n}" for n in names), "bias", "lapse"], rows)
     )
 
 
@@ -274,19 +292,123 @@ def _info_gain(report: Mapping[str, Any]) -> str:
     ]
     rank = section["ranking"]
     text = (
-        f"<p>Mean gain of the operators' five inputs {_num(rank['informative_mean'])} bits against "
-        f"{_num(rank['uninformative_mean'])} for the five the paper dropped; "
-        f"{_pct(rank['pairs_ordered'], 0)} of (input, dropped) pairs are ranked input first. "
-        "Several dropped features are proxies of inputs in this simulation (RCD of RCC, "
-        "delta_smax of td, Nd of delta_social), so their gain is not zero here.</p>"
+        f"<p>The paper's five most informative features have a mean gain of "
+        f"{_num(rank['paper_top5_mean'])} bits here against {_num(rank['paper_dropped_mean'])} "
+        f"for the five it dropped; {rank['paper_top5_in_top5']} of the paper's top five are in "
+        "this run's top five.</p>"
     )
+    if "pairs_ordered" in rank:
+        text += (
+            f"<p>{_pct(rank['pairs_ordered'], 0)} of (input, dropped) pairs are ranked input "
+            "first. Several dropped features are proxies of inputs in this simulation (RCD of "
+            "RCC, delta_smax of td, Nd of delta_social), so their gain is not zero here.</p>"
+        )
     table = _table(
         ["feature", "operators", f"IG, {RUN_LABEL}", f"IG, {PAPER_LABEL}", "selection (this run)"],
         rows,
         left=2,
     )
     figure = _img(info_gain_comparison_figure(section), "information gain")
-    return text + f'<div class="pair">{table}{figure}</div>'
+    proxies = ""
+    if section.get("cue_proxies"):
+        rows = [
+            [r["feature"], r["cue"] or "—", _num(r["spearman"], 2)] for r in section["cue_proxies"]
+        ]
+        proxies = (
+            "<p>What each feature stands in for: the scene cue it follows most closely on the "
+            f"training decisions ({RUN_LABEL}).</p>"
+            + _table(["feature", "closest cue", "Spearman ρ"], rows, left=2)
+        )
+    return text + f'<div class="pair">{table}{figure}</div>' + proxies
+
+
+def _pca(report: Mapping[str, Any]) -> str:
+    pca = report["pca"]
+    rows = [
+        [
+            f"PC{c['component']}",
+            _pct(c["explained_variance_ratio"]),
+            ", ".join(f"{w['feature']} {w['weight']:+.2f}" for w in c["loadings"]),
+            _num(c["correlation_with_D"], 2),
+        ]
+        for c in pca.get("components", [])
+    ]
+    return (
+        f"<p>Correlation PCA on the {len(pca.get('input_features', []))} features the IG kept "
+        f"({', '.join(pca.get('input_features', []))}) keeps {pca['n_components']} components "
+        f"for 95 % of the variance ({RUN_LABEL}).</p>"
+        + _table(["component", "variance", "largest loadings", "correlation with D"], rows)
+    )
+
+
+def _lopo(report: Mapping[str, Any]) -> str:
+    lopo = report["lopo"]
+    models = lopo["models"]
+    budget = lopo["neat_budget"]
+    paper_cv, run_cv = lopo["paper_cv"], lopo["this_run_cv"]
+    rows = [
+        [
+            _MODEL_NAMES[m],
+            _pct(models[m]["accuracy"]),
+            _pct(run_cv.get(m)),
+            _pct(paper_cv.get(m)),
+        ]
+        for m in ("rf", "svm", "neat")
+    ]
+    people = sorted(models["rf"]["per_participant"])
+    per = [
+        [q, str(models["rf"]["per_participant"][q]["n"])]
+        + [_pct(models[m]["per_participant"][q]["accuracy"]) for m in ("rf", "svm", "neat")]
+        for q in people
+    ]
+    return (
+        "<p>Each model is trained on the training decisions of all participants but one and "
+        "scored on that one's. RF and SVM keep the size and (C, γ) chosen on all the data; "
+        f"NEAT runs {budget['regime']} with {budget['population']} genomes × "
+        f"{budget['generations']} generations per fold. The paper reports no "
+        "leave-one-participant-out figures; its 10-fold CV accuracy is the nearest.</p>"
+        + _table(
+            [
+                "model",
+                f"leave one out, {RUN_LABEL}",
+                f"10-fold CV, {RUN_LABEL}",
+                f"10-fold CV, {PAPER_LABEL}",
+            ],
+            rows,
+        )
+        + _table(["left out", "decisions", "RF", "SVM", "NEAT"], per)
+    )
+
+
+def _ceiling(report: Mapping[str, Any]) -> str:
+    ceiling = report["ceiling"]
+
+    def row(name: str, entry: Mapping[str, Any]) -> list[str]:
+        learners = entry["learners"]
+        return [
+            name,
+            str(entry["n"]),
+            _pct(entry["consistency"]),
+            _pct(entry["most_likely_move"]),
+            *(_pct(learners[m]) for m in ("rf", "svm", "neat")),
+        ]
+
+    rows = [row(q, e) for q, e in ceiling["per_participant"].items()]
+    rows.append(row("all", ceiling["pooled"]))
+    paper = ceiling["paper_table4"]
+    rows.append([PAPER_LABEL, "", "", "", *(_pct(paper[m]) for m in ("rf", "svm", "neat"))])
+    return (
+        f"<p>Every decision played in the unseen scenario {ceiling['scenario']} during the "
+        "test phase. <b>Consistency</b>: how often the same operator, replayed on the same "
+        "situation with a different noise draw, makes the same move. <b>Most likely "
+        "move</b>: how often the move the operator's own rule favours is the move it made, "
+        "the accuracy of a learner that knew the rule. A learner can beat consistency (it "
+        "predicts the likelier move every time) but not, on average, the most likely move.</p>"
+        + _table(
+            ["operator", "decisions", "consistency", "most likely move", "RF", "SVM", "NEAT"],
+            rows,
+        )
+    )
 
 
 def _confusion_block(name: str, section: Mapping[str, Any], cv: Mapping[str, Any]) -> str:
@@ -344,12 +466,13 @@ def render_html(report: Mapping[str, Any], *, timings: Mapping[str, Any] | None 
     rf, svm, neat = report["rf"], report["svm"], report["neat"]
     paper_svm = svm["paper"]
     best = svm["best"]
+    family = html.escape(str(report["operators"].get("family", "paper-like")))
     parts = [
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">',
         "<title>giveway reproduce</title>",
         f"<style>{_CSS}</style></head><body>",
         "<h1>Reproducing the paper with scripted operators</h1>",
-        '<p class="note">The decisions here were made by <b>scripted paper-like operators</b>, '
+        f'<p class="note">The decisions here were made by <b>scripted {family} operators</b>, '
         "a stand-in for the paper's 12 human participants, not a claim about people. "
         f'Numbers and figures marked <span class="paper">{PAPER_LABEL}</span> are the paper\'s; '
         f'those marked <span class="run">{RUN_LABEL}</span> were measured in this run.</p>',
@@ -359,6 +482,8 @@ def render_html(report: Mapping[str, Any], *, timings: Mapping[str, Any] | None 
         _operators(report),
         "<h2>Information gain (§4.1.2)</h2>",
         _info_gain(report),
+        "<h2>Principal components (§4.1.3)</h2>",
+        _pca(report),
         "<h2>Random forest: OOB error by size (§4.2.3)</h2>",
         f"<p>{RUN_LABEL}: best {rf['best_n_estimators']} trees, OOB error "
         f"{_num(rf['best_oob_error'], 4)}. {PAPER_LABEL}: "
@@ -384,6 +509,10 @@ def render_html(report: Mapping[str, Any], *, timings: Mapping[str, Any] | None 
         _img(_neat_figure(neat_fitness_figure(neat), "Figure 4: champion fitness"), "Figure 4"),
         "<h2>Table 4: accuracy per scenario on the test decisions (§6)</h2>",
         _table4(report),
+        "<h2>Leave one participant out</h2>",
+        _lopo(report),
+        "<h2>The unseen scenario against each operator's own consistency</h2>",
+        _ceiling(report),
         "</body></html>",
     ]
     return "\n".join(parts) + "\n"

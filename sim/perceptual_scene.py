@@ -5,7 +5,11 @@ pedestrian with its movement cone, red lines to the opponents of the conflict, a
 HUD with the urgent banner, the mission clock against its limit and the delay.  It
 never shows a payoff or any of the 13 features.  :func:`read_scene` turns a snapshot
 (``sim.snapshots.snapshot``, the WebSocket's ``frame``) into the few cues a person can
-read off that picture; the perceptual operators decide from these cues alone.
+read off that picture; the perceptual operators decide from these cues alone.  Numbers
+are read at the precision the page has them: positions and velocities to the centimetre
+(the server's frames, ``server/frames.py``), the delay to 0.1 s and the clock to the
+second (the HUD), so a bot playing through the server reads the same scene as one
+playing headless.
 """
 
 from __future__ import annotations
@@ -37,6 +41,15 @@ class Scene:
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _cm(value: float) -> float:
+    return round(float(value) * 100) / 100
+
+
+def _as_drawn(agent: Mapping[str, Any]) -> dict[str, Any]:
+    """An agent with its position and velocity at the frames' precision (cm, cm/s)."""
+    return {**agent, **{k: _cm(agent[k]) for k in ("x", "y", "vx", "vy")}}
 
 
 def _principal(snapshot: Mapping[str, Any], opponents: Sequence[int]) -> int | None:
@@ -94,13 +107,15 @@ def read_scene(snapshot: Mapping[str, Any], opponents: Sequence[int]) -> Scene:
     the path, the conflict's opponents and the HUD's clock, limit, urgency and delay.
     The snapshot's ``costs`` and ``mission.cost`` are not drawn, so they are not read.
     """
-    robot = snapshot["robot"]
-    peds = {int(p["id"]): p for p in snapshot["pedestrians"]}
+    robot = _as_drawn(snapshot["robot"])
+    robot["path"] = [[_cm(x), _cm(y)] for x, y in snapshot["robot"].get("path") or []]
+    peds = {int(p["id"]): _as_drawn(p) for p in snapshot["pedestrians"]}
     mission = snapshot.get("mission") or {}
     near = sum(
         math.hypot(p["x"] - robot["x"], p["y"] - robot["y"]) <= NEAR_M for p in peds.values()
     )
-    principal = peds.get(_principal(snapshot, opponents) or -1)
+    principal_id = _principal(snapshot, opponents)
+    principal = peds.get(principal_id) if principal_id is not None else None
     distance, closing, on_path = FAR_M, 0.0, False
     if principal is not None:
         dx, dy = principal["x"] - robot["x"], principal["y"] - robot["y"]
@@ -112,7 +127,7 @@ def read_scene(snapshot: Mapping[str, Any], opponents: Sequence[int]) -> Scene:
             closing = -(dx * dvx + dy * dvy) / centres
         on_path = _cone_on_path(robot, principal)
     limit = float(mission.get("time_limit_s") or 0.0)
-    clock = float(mission.get("clock_s", snapshot.get("t", 0.0)))
+    clock = math.floor(float(mission.get("clock_s", snapshot.get("t", 0.0))))  # m:ss
     return Scene(
         distance_m=float(distance),
         closing_speed=float(closing),
@@ -121,5 +136,5 @@ def read_scene(snapshot: Mapping[str, Any], opponents: Sequence[int]) -> Scene:
         opponents=len(opponents),
         clock_fraction=clock / limit if limit > 0 else 0.0,
         urgent=bool(mission.get("urgent", False)),
-        delay_s=float(mission.get("delay_s", 0.0)),
+        delay_s=round(float(mission.get("delay_s", 0.0)), 1),  # "delay 4.2 s"
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -12,6 +13,13 @@ from rich.table import Table
 
 console = Console()
 _NAMES = {"svm": "SVM", "rf": "Random forest", "neat": "NEAT"}
+
+
+class Family(StrEnum):
+    """The scripted operators standing in for the participants."""
+
+    perceptual = "perceptual"
+    paper_like = "paper-like"
 
 
 def _percent(value: float | None) -> str:
@@ -36,6 +44,26 @@ def table4(report: dict[str, Any]) -> Table:
     return out
 
 
+def lopo_and_ceiling(report: dict[str, Any]) -> Table:
+    """Leave one participant out, and scenario c against the operators' consistency."""
+    lopo, ceiling = report["lopo"]["models"], report["ceiling"]["pooled"]
+    out = Table(title=f"Leave one participant out; scenario c (n={ceiling['n']})")
+    for column in ("model", "leave one out", "paper 10-fold CV", "scene c", "paper scene c"):
+        out.add_column(column, justify="right")
+    for model in ("svm", "rf", "neat"):
+        paper_cv = report["lopo"]["paper_cv"].get(model)
+        out.add_row(
+            _NAMES[model],
+            _percent(lopo[model]["accuracy"]),
+            _percent(paper_cv),
+            _percent(ceiling["learners"][model]),
+            _percent(report["ceiling"]["paper_table4"][model]),
+        )
+    out.add_row("operators' consistency", "", "", _percent(ceiling["consistency"]), "")
+    out.add_row("their most likely move", "", "", _percent(ceiling["most_likely_move"]), "")
+    return out
+
+
 def reproduce_command(
     out: Annotated[Path, typer.Option(help="Output directory for report.html, report.json, …")],
     participants: Annotated[
@@ -48,12 +76,18 @@ def reproduce_command(
     jobs: Annotated[
         int, typer.Option(min=1, help="Worker processes for crossings and NEAT regimes.")
     ] = 1,
+    operators: Annotated[
+        Family,
+        typer.Option(
+            help="perceptual: decide from what the page shows; paper-like: from five features."
+        ),
+    ] = Family.perceptual,
 ) -> None:
-    """Run the paper's protocol with paper-like bot operators and write a report."""
+    """Run the paper's protocol with scripted bot operators and write a report."""
     from learners.reproduce import ReproduceConfig, reproduce
 
     preset = ReproduceConfig.quick_look if quick else ReproduceConfig.paper
-    config = preset(participants=participants, seed=seed)
+    config = preset(participants=participants, seed=seed, operators=operators.value)
     columns = (TextColumn("{task.description}"), BarColumn(), TaskProgressColumn())
     with Progress(*columns, TimeElapsedColumn(), console=console) as bar:
         task = bar.add_task("starting", total=1.0)
@@ -68,6 +102,7 @@ def reproduce_command(
             raise typer.Exit(code=1) from error
         bar.update(task, completed=1.0, description="done")
     console.print(table4(report))
+    console.print(lopo_and_ceiling(report))
     console.print(f"report: {out / 'report.html'} and {out / 'report.json'}")
 
 

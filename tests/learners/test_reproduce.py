@@ -1,4 +1,5 @@
-"""``giveway reproduce``: the protocol's data, the report's structure, IG ranking, determinism."""
+"""``giveway reproduce``: the protocol's data, the report's structure, IG ranking, the
+leave-one-participant-out table, the consistency ceiling, determinism."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 from learners.reproduce import PAPER, ReproduceConfig, reproduce
-from learners.reproduce_data import Phase, crossing, record_phase, train_quotas
+from learners.reproduce_data import SCENE_COLUMNS, Phase, crossing, record_phase, train_quotas
 from server.cli import app
 from sim.paper_operators import INFORMATIVE, UNINFORMATIVE
 
@@ -46,6 +47,15 @@ def test_a_phase_records_its_quota_from_whole_crossings():
     assert frame["participant"].str.fullmatch(r"p0[1-3]").all()
     assert (frame["phase"] == "test").all()
     assert frame.equals(record_phase(phase))
+    assert set(SCENE_COLUMNS) <= set(frame.columns)  # perceptual rows keep their cues
+    assert (frame["reaction_time_ms"] > 0).all()
+    assert frame["operator"].str.fullmatch(r"perceptual-[0-2]").all()
+    paper = record_phase(
+        Phase("test", {"d": 8}, 3, seed=1, min_crossings=0, operators="paper-like")
+    )
+    assert paper["operator"].str.fullmatch(r"paper-like-[0-2]").all()
+    with pytest.raises(ValueError, match="operators"):
+        Phase("test", {"d": 8}, 3, seed=1, operators="people")
 
 
 @pytest.fixture(scope="module")
@@ -66,9 +76,12 @@ def test_quick_run_writes_both_reports_and_the_data(quick_run: tuple[Path, dict[
     assert timings["wall_s"] > 0
     text = (out / "report.json").read_text()
     assert "wall" not in text and "created" not in text  # wall clock lives in timings.json
-    for key in ("config", "paper", "operators", "dataset", "info_gain", "rf", "svm", "neat"):
+    keys = ("config", "paper", "operators", "dataset", "info_gain", "pca", "rf", "svm", "neat")
+    for key in (*keys, "table4", "lopo", "ceiling"):
         assert key in report
     assert report["config"]["quick"] is True
+    assert report["config"]["operators"] == "perceptual"  # the default family
+    assert report["operators"]["family"] == "perceptual"
 
 
 def test_quick_run_follows_the_protocol(quick_run: tuple[Path, dict[str, Any]]):
@@ -110,10 +123,79 @@ def test_report_sections_sit_beside_the_papers(quick_run: tuple[Path, dict[str, 
         assert table["paper"][model] == PAPER["table4"][model]
 
 
-def test_info_gain_ranks_the_operators_inputs_above_the_dropped_features(
+def test_perceptual_report_says_what_carries_the_decisions(
     quick_run: tuple[Path, dict[str, Any]],
 ):
     _, report = quick_run
+    features = report["info_gain"]["features"]
+    assert {row["role"] for row in features} == {"not read"}
+    ranking = report["info_gain"]["ranking"]
+    assert ranking["order"] == sorted(
+        ranking["order"], key=lambda f: -next(r["info_gain"] for r in features if r["feature"] == f)
+    )
+    assert 0 <= ranking["paper_top5_in_top5"] <= 5
+    # The delay is on the page, so the features built from it must carry information.
+    gains = {row["feature"]: row["info_gain"] for row in features}
+    assert max(gains["td"], gains["delta_mission"]) > 0.02
+    proxies = {row["feature"]: row for row in report["info_gain"]["cue_proxies"]}
+    assert set(proxies) == set(gains)
+    assert proxies["td"]["cue"] == "delay_s" and proxies["td"]["spearman"] > 0.8
+    pca = report["pca"]
+    assert set(pca["input_features"]) == set(ranking["selected"])
+    assert len(pca["components"]) == pca["n_components"] >= 1
+    for component in pca["components"]:
+        assert -1.0 <= component["correlation_with_D"] <= 1.0
+        assert component["loadings"][0]["feature"] in pca["input_features"]
+
+
+def test_leave_one_participant_out_covers_every_participant(
+    quick_run: tuple[Path, dict[str, Any]],
+):
+    _, report = quick_run
+    lopo = report["lopo"]
+    assert set(lopo["models"]) == {"rf", "svm", "neat"}
+    for entry in lopo["models"].values():
+        per = entry["per_participant"]
+        assert per.keys() == report["dataset"]["train"]["participants"].keys()
+        assert sum(v["n"] for v in per.values()) == 303
+        pooled = sum(v["accuracy"] * v["n"] for v in per.values()) / 303
+        assert entry["accuracy"] == pytest.approx(pooled)
+    assert lopo["paper_cv"]["rf"] == pytest.approx(227 / 303)
+    assert lopo["neat_budget"] == {"population": 40, "generations": 8, "regime": "simplification"}
+
+
+def test_the_ceiling_sets_each_learner_beside_each_operators_consistency(
+    quick_run: tuple[Path, dict[str, Any]],
+):
+    _, report = quick_run
+    ceiling = report["ceiling"]
+    assert ceiling["scenario"] == "c"
+    pooled, per = ceiling["pooled"], ceiling["per_participant"]
+    assert pooled["n"] >= 30 and sum(v["n"] for v in per.values()) == pooled["n"]
+    # Scripted operators with a few per cent of lapses and a logistic rule: consistent, not
+    # deterministic; the rule's own favourite move is the better predictor of the two.
+    assert 0.55 <= pooled["consistency"] < 1.0
+    assert 0.5 < pooled["expected_consistency"] <= pooled["most_likely_move"] + 0.1
+    assert set(pooled["learners"]) == {"svm", "rf", "neat"}
+    assert all(0.0 <= v <= 1.0 for v in pooled["learners"].values())
+    assert pooled["learners"]["rf"] == pytest.approx(
+        sum(v["learners"]["rf"] * v["n"] for v in per.values()) / pooled["n"]
+    )
+    assert ceiling["paper_table4"] == {m: PAPER["table4"][m]["c"] for m in ("svm", "rf", "neat")}
+
+
+@pytest.fixture(scope="module")
+def paper_like_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("reproduce") / "paper-like"
+    return reproduce(out, ReproduceConfig.quick_look(seed=0, operators="paper-like"))
+
+
+@pytest.mark.slow
+def test_info_gain_ranks_the_paper_like_inputs_above_the_dropped_features(
+    paper_like_run: dict[str, Any],
+):
+    report = paper_like_run
+    assert report["operators"]["family"] == "paper-like"
     gains = {row["feature"]: row["info_gain"] for row in report["info_gain"]["features"]}
     ranked = sorted(gains, key=lambda f: -gains[f])
     assert ranked[0] in INFORMATIVE
@@ -125,6 +207,7 @@ def test_info_gain_ranks_the_operators_inputs_above_the_dropped_features(
     assert sum(pairs) / len(pairs) >= 0.5  # the inputs' mean rank is the better one
     assert sum(informative) >= 1.5 * sum(uninformative)
     assert report["info_gain"]["ranking"]["top_is_informative"] is True
+    assert report["ceiling"]["pooled"]["n"] >= 30  # the ceiling works for this family too
 
 
 def test_html_report_is_self_contained_and_labelled(quick_run: tuple[Path, dict[str, Any]]):
@@ -137,6 +220,18 @@ def test_html_report_is_self_contained_and_labelled(quick_run: tuple[Path, dict[
     assert not re.search(r'(src|href)="(https?:|//|file:)', page)
     headings = ("Information gain", "OOB", "Confusion", "SVM grid", "Figures 3 and 4", "Table 4")
     assert all(heading in page for heading in headings)
+    more = ("Principal components", "Leave one participant out", "own consistency")
+    assert all(heading in page for heading in more)
+    assert "scripted perceptual operators" in page
+
+
+def test_an_unknown_family_is_refused_with_a_message(tmp_path: Path):
+    args = ["reproduce", "--quick", "--out", str(tmp_path), "--operators", "people"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 2
+    assert "people" in result.output
+    with pytest.raises(ValueError, match="operators"):
+        ReproduceConfig(operators="people")
 
 
 @pytest.mark.slow
