@@ -12,7 +12,7 @@ export const COLORS = Object.freeze({
   pedestrian: "#444c5c",
   dwelling: "#9aa0aa",
   heading: "#ffffff",
-  robot: "#2b8a3e",
+  robot: "#2d8643",
   robotEdge: "#123d1c",
   path: "#2f9e44",
   personal: "rgba(255, 110, 0, 0.40)",
