@@ -4,8 +4,10 @@ finished (or leaving) participant is sent, and when an unanswered prompt earns a
 - ``panel_param``: the open link's URL parameter carrying the panel's participant id
   (``PROLIFIC_PID`` on Prolific, ``workerId`` on MTurk, ``id`` on SONA; default ``label``).
   The id becomes the participant's label (``study.open_links``).
-- ``completion_url``: a URL template with ``{code}``; a participant who finishes is sent
-  there with their completion code filled in (URL-encoded).  None: the code is only shown.
+- ``completion_url``: a URL template with ``{code}`` and/or ``{label}``; a participant who
+  finishes is sent there with their completion code and their label (the panel's id)
+  filled in, URL-encoded (SONA credits by the id, Prolific by a code).  None: the code is
+  only shown.
 - ``return_url``: where a participant who declines consent or quits is sent.  None: the
   page only says they may close it.
 - ``idle_reminder_s``: seconds a prompt may wait before the page shows a gentle reminder
@@ -22,6 +24,7 @@ from study.errors import InvalidStudy
 
 __all__ = [
     "CODE_PLACEHOLDER",
+    "LABEL_PLACEHOLDER",
     "DEFAULT_IDLE_REMINDER_S",
     "DEFAULT_PANEL_PARAM",
     "MAX_IDLE_REMINDER_S",
@@ -36,6 +39,7 @@ DEFAULT_IDLE_REMINDER_S = 30
 MAX_IDLE_REMINDER_S = 3600
 MAX_PANEL_URL_LENGTH = 2000  # studies.completion_url / return_url's size
 CODE_PLACEHOLDER = "{code}"
+LABEL_PLACEHOLDER = "{label}"
 _PARAM = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
 
 
@@ -53,7 +57,8 @@ def checked_panel_settings(
     """The settings as stored, or :class:`InvalidStudy` saying what is wrong.
 
     Empty URLs mean "none".  URLs must be absolute http(s); ``completion_url`` must hold
-    ``{code}`` exactly once (a panel cannot credit a participant without it).
+    ``{code}`` or ``{label}`` (each at most once): a panel cannot credit a participant
+    without one of them.
     """
     param = panel_param.strip()
     if not _PARAM.fullmatch(param):
@@ -62,8 +67,10 @@ def checked_panel_settings(
             f"got {panel_param!r}"
         )
     completion = _checked_url("completion_url", completion_url)
-    if completion is not None and completion.count(CODE_PLACEHOLDER) != 1:
-        raise InvalidStudy("completion_url must contain {code} exactly once")
+    if completion is not None:
+        counts = (completion.count(CODE_PLACEHOLDER), completion.count(LABEL_PLACEHOLDER))
+        if max(counts) > 1 or sum(counts) == 0:
+            raise InvalidStudy("completion_url must contain {code} or {label}, each at most once")
     back = _checked_url("return_url", return_url)
     if isinstance(idle_reminder_s, bool) or not 0 <= idle_reminder_s <= MAX_IDLE_REMINDER_S:
         raise InvalidStudy(
@@ -72,11 +79,15 @@ def checked_panel_settings(
     return PanelSettings(param, completion, back, int(idle_reminder_s))
 
 
-def completion_link(template: str | None, code: str | None) -> str | None:
-    """``template`` with the URL-encoded ``code`` in place of ``{code}``; None without both."""
+def completion_link(template: str | None, code: str | None, label: str | None = None) -> str | None:
+    """``template`` with the URL-encoded ``code`` and ``label`` filled in.
+
+    None without a template or a code (not finished yet).
+    """
     if not template or not code:
         return None
-    return template.replace(CODE_PLACEHOLDER, quote(code, safe=""))
+    filled = template.replace(CODE_PLACEHOLDER, quote(code, safe=""))
+    return filled.replace(LABEL_PLACEHOLDER, quote(label or "", safe=""))
 
 
 def _checked_url(name: str, url: str | None) -> str | None:
@@ -85,7 +96,7 @@ def _checked_url(name: str, url: str | None) -> str | None:
     url = url.strip()
     if len(url) > MAX_PANEL_URL_LENGTH:
         raise InvalidStudy(f"{name} has at most {MAX_PANEL_URL_LENGTH} characters")
-    parts = urlsplit(url.replace(CODE_PLACEHOLDER, "CODE"))
+    parts = urlsplit(url.replace(CODE_PLACEHOLDER, "CODE").replace(LABEL_PLACEHOLDER, "ID"))
     if parts.scheme not in ("http", "https") or not parts.netloc:
         raise InvalidStudy(f"{name} must be an absolute http(s) URL, got {url!r}")
     if any(ch.isspace() for ch in url):

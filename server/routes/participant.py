@@ -46,7 +46,9 @@ def participant_state(session: Session, participant: Participant) -> dict[str, A
             # participant watches) or "model-override" (they may answer within a window).
             "condition": condition_name(record.decider, record.allow_override),
             # Online panels: where to go when done (code filled in) or when leaving.
-            "completion_url": completion_link(record.completion_url, participant.completion_code)
+            "completion_url": completion_link(
+                record.completion_url, participant.completion_code, participant.external_label
+            )
             if current is None
             else None,
             "return_url": record.return_url,

@@ -45,8 +45,9 @@ def test_an_edit_sets_and_clears_the_panel_settings(session: Session) -> None:
         ({"panel_param": "PROLIFIC PID"}, "panel_param"),
         ({"panel_param": ""}, "panel_param"),
         ({"panel_param": "x" * 65}, "panel_param"),
-        ({"completion_url": "https://example.org/done"}, "{code}"),
-        ({"completion_url": "https://e.org/{code}/{code}"}, "{code}"),
+        ({"completion_url": "https://example.org/done"}, "{code} or {label}"),
+        ({"completion_url": "https://e.org/{code}/{code}"}, "{code} or {label}"),
+        ({"completion_url": "https://e.org/?a={label}&b={label}"}, "{code} or {label}"),
         ({"completion_url": "javascript:alert({code})"}, "http(s)"),
         ({"completion_url": "/relative?cc={code}"}, "http(s)"),
         ({"return_url": "ftp://example.org/"}, "http(s)"),
@@ -78,4 +79,7 @@ def test_the_completion_link_fills_in_the_url_encoded_code() -> None:
         "https://e.org/done?c=a%20b%26c&x=1"
     )
     assert completion_link(None, "GW-1") is None and completion_link(PROLIFIC, None) is None
+    sona = "https://lab.sona-systems.com/webstudy_credit.aspx?experiment_id=7&survey_code={label}"
+    assert checked_panel_settings("id", sona, None, 30).completion_url == sona
+    assert completion_link(sona, "GW-1", "4521") == sona.replace("{label}", "4521")
     assert checked_panel_settings("workerId", None, None, 0).idle_reminder_s == 0
