@@ -54,7 +54,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             target=_warm_up, args=(warmed,), name="giveway-warm-up", daemon=True
         ).start()
         app.state.registry = LiveRunRegistry(
-            _run_opener(app, warmed), simulation_threads=settings.simulation_threads
+            _run_opener(app, warmed),
+            simulation_threads=settings.simulation_threads,
+            session_factory=app.state.session_factory,  # run leases (study/leases.py)
         )
         try:
             yield

@@ -3,13 +3,22 @@
 A reloaded page or a dropped connection finds its run here, exactly where it was. A run
 that is not here (the server restarted, or it was evicted when idle) is rebuilt by
 ``LiveRun.open``, which replays its stored seed and decisions.
+
+Several processes (``giveway serve --workers N``, or several hosts) share the database:
+a process drives a run only while it holds the run's lease (study/leases.py). Attaching
+a connection takes the lease; the world kept in memory is reused only if nobody else
+drove the run since (the lease's generation is the next one), else it is replayed. A
+heartbeat task refreshes this process's leases every second; a lease another process
+took is *lost*: its connection is told to stop (4409) and its world is dropped.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hashlib
 import json
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -17,13 +26,26 @@ from typing import TYPE_CHECKING, Any
 
 import anyio
 import anyio.to_thread
+from sqlalchemy.orm import Session
 
 from sim.features import DecisionRequest
+from study.leases import (
+    Lease,
+    LeaseState,
+    acquire_lease,
+    heartbeat,
+    lease_states,
+    process_holder,
+    release_lease,
+)
 
 if TYPE_CHECKING:
     from study.runs import LiveRun
 
+log = logging.getLogger(__name__)
+
 IDLE_EVICT_S = 30 * 60.0  # an unattached run is dropped from memory after this long
+HEARTBEAT_S = 1.0  # how often this process refreshes its leases (and learns of losses)
 
 
 def snapshot_hash(snapshot: dict[str, Any]) -> str:
@@ -84,20 +106,33 @@ class RunHandle:
         self.last_used = time.monotonic()
         self._drive_lock.release()
 
+    def stop_driver(self) -> None:
+        """Tells the connection driving this run to stop (the lease was lost)."""
+        if self._driver_stop is not None:
+            self._driver_stop.set()
+
     @property
     def attached(self) -> bool:
         return self._drive_lock.locked()
 
 
 class LiveRunRegistry:
-    """The in-memory registry of live runs (one per app)."""
+    """The in-memory registry of this process's live runs (one per app), with their leases."""
 
-    def __init__(self, open_run: Callable[[int], LiveRun], simulation_threads: int = 2) -> None:
+    def __init__(
+        self,
+        open_run: Callable[[int], LiveRun],
+        simulation_threads: int = 2,
+        session_factory: Callable[[], Session] | None = None,
+    ) -> None:
         self._open_run = open_run  # run id -> LiveRun (may replay; called in a thread)
+        self._sessions = session_factory  # None: no leases (one process, e.g. unit tests)
+        self.holder = process_holder()
         self._handles: dict[int, RunHandle] = {}
         self._opening: dict[int, asyncio.Lock] = {}
         self._simulation_threads = simulation_threads
         self._limiter: anyio.CapacityLimiter | None = None
+        self._heartbeat: asyncio.Task[None] | None = None
 
     @property
     def simulation_limiter(self) -> anyio.CapacityLimiter:
@@ -112,27 +147,104 @@ class LiveRunRegistry:
         return len(self._handles)
 
     async def handle(self, run_id: int, decided_by: str) -> RunHandle:
-        """The run's handle, opening (and replaying) it on first use."""
-        found = self._handles.get(run_id)
-        if found is not None:
-            return found
+        """The run's handle for a connection about to drive it: takes the run's lease,
+        reuses the world in memory if nobody drove the run meanwhile, else replays it."""
         lock = self._opening.setdefault(run_id, asyncio.Lock())
         async with lock:
+            lease = await self._acquire(run_id)
             found = self._handles.get(run_id)
+            if found is not None and not _continues(found.live.lease, lease):
+                found.stop_driver()  # driven elsewhere meanwhile: this world is stale
+                del self._handles[run_id]
+                found = None
             if found is None:
                 live = await anyio.to_thread.run_sync(self._open_run, run_id)
                 found = RunHandle(run_id=run_id, live=live, decided_by=decided_by)
                 self._handles[run_id] = found
+            found.live.lease = lease
         self._opening.pop(run_id, None)
         self._evict_idle()
+        self._start_heartbeat()
         return found
+
+    async def release(self, handle: RunHandle, stop: asyncio.Event) -> None:
+        """The connection with ``stop`` ended: unless another connection of this process
+        drives the run now, give the lease up."""
+        handle.release(stop)
+        lease = handle.live.lease
+        if handle.attached or lease is None or self._sessions is None:
+            return
+        with contextlib.suppress(Exception):  # the database is away: the lease goes stale
+            await anyio.to_thread.run_sync(self._write, release_lease, {"lease": lease})
+
+    def lease_states(self, run_ids: list[int]) -> dict[int, LeaseState]:
+        """The database's leases of ``run_ids`` (any process's); blocking, for a thread."""
+        if self._sessions is None:
+            return {}
+        states: dict[int, LeaseState] = self._write(lease_states, {"run_ids": run_ids})
+        return states
 
     def discard(self, run_id: int) -> None:
         """Forgets a run (it ended); a later ``handle`` would replay it from the database."""
         self._handles.pop(run_id, None)
+
+    async def _acquire(self, run_id: int) -> Lease | None:
+        if self._sessions is None:
+            return None
+        arguments = {"run_id": run_id, "holder": self.holder}
+        lease: Lease = await anyio.to_thread.run_sync(self._write, acquire_lease, arguments)
+        return lease
+
+    def _write(self, action: Callable[..., Any], arguments: dict[str, Any]) -> Any:
+        assert self._sessions is not None
+        with self._sessions() as session:
+            return action(session, **arguments)
+
+    def _start_heartbeat(self) -> None:
+        if self._sessions is not None and (self._heartbeat is None or self._heartbeat.done()):
+            self._heartbeat = asyncio.get_running_loop().create_task(self._beat())
+
+    async def _beat(self) -> None:
+        """Every HEARTBEAT_S: refresh the leases of attached runs; stop the lost ones."""
+        while True:
+            await asyncio.sleep(HEARTBEAT_S)
+            driven = {
+                handle.live.lease: (handle, _progress(handle))
+                for handle in list(self._handles.values())
+                if handle.attached and handle.live.lease is not None
+            }
+            if not driven:
+                continue
+            leases = {lease: progress for lease, (_, progress) in driven.items()}
+            try:
+                lost = await anyio.to_thread.run_sync(self._write, heartbeat, {"leases": leases})
+            except Exception:  # the database is away for a moment: try again next beat
+                log.warning("lease heartbeat failed", exc_info=True)
+                continue
+            for lease in lost:
+                handle = driven[lease][0]
+                log.info("run %s was taken over by another process", lease.run_id)
+                handle.stop_driver()
+                if self._handles.get(lease.run_id) is handle:
+                    del self._handles[lease.run_id]
 
     def _evict_idle(self) -> None:
         now = time.monotonic()
         for run_id, handle in list(self._handles.items()):
             if not handle.attached and now - handle.last_used > IDLE_EVICT_S:
                 del self._handles[run_id]
+
+
+def _continues(held: Lease | None, taken: Lease | None) -> bool:
+    """True if ``taken`` directly follows ``held``: nobody drove the run in between."""
+    if taken is None:
+        return True  # no leases at all (a single process)
+    return held is not None and held.generation + 1 == taken.generation
+
+
+def _progress(handle: RunHandle) -> tuple[float | None, int | None]:
+    """(sim time, pending decision index) of a run, for the monitor (read without the lock)."""
+    pending = handle.live.pending
+    world = handle.live.world
+    sim_time = float(getattr(world, "time", 0.0)) if world is not None else None
+    return sim_time, None if pending is None else pending.decision_index

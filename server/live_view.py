@@ -1,7 +1,8 @@
 """A read-only view of the live runs for the monitor: who is connected, which game waits.
 
 ``server.live_runs.LiveRunRegistry`` keeps its handles private; this module only reads
-them (never opens, steps or evicts a run) and classifies each participant's session.
+them (never opens, steps or evicts a run) and classifies each participant's session. Runs
+driven by another process (``--workers N``, other hosts) are seen through their leases.
 """
 
 from __future__ import annotations
@@ -29,13 +30,26 @@ class LiveState:
     idle_s: float  # seconds since the handle was last taken or released
 
 
-def live_states(registry: LiveRunRegistry | None) -> dict[int, LiveState]:
-    """Run id -> its live state, for every run the registry holds in memory."""
+def live_states(
+    registry: LiveRunRegistry | None, run_ids: list[int] | None = None
+) -> dict[int, LiveState]:
+    """Run id -> its live state: the runs this process holds in memory, and those of
+    ``run_ids`` that another process drives now (its lease's last heartbeat)."""
     if registry is None:
         return {}
     handles = dict(getattr(registry, "_handles", {}))  # read-only peek at the registry
     now = time.monotonic()
     states = {}
+    wall = utcnow()
+    others = [run_id for run_id in run_ids or [] if run_id not in handles]
+    for run_id, lease in registry.lease_states(others).items():
+        if lease.live(wall):
+            states[run_id] = LiveState(
+                attached=True,
+                pending_index=lease.pending_index,
+                sim_time=lease.sim_time,
+                idle_s=0.0,
+            )
     for run_id, handle in handles.items():
         pending = handle.live.pending
         world = handle.live.world
@@ -77,7 +91,8 @@ def monitor_rows(
     people: list[ParticipantProgress], registry: LiveRunRegistry | None
 ) -> list[dict[str, Any]]:
     """The monitor's rows: each participant's progress, live state and current game."""
-    states = live_states(registry)
+    run_ids = [p.current_run.id for p in people if p.current_run is not None]
+    states = live_states(registry, run_ids)
     now = utcnow()
     rows = []
     for person in people:

@@ -27,7 +27,14 @@ from server.live_runs import RunHandle, snapshot_hash
 from server.model_decider import ModelDecider
 from server.protocol import MessageBudget, ProtocolClose, parse_message
 from sim.features import MOVES, DecisionRequest
-from study.errors import DecisionConflict, InvalidDecision, NotPending, RunFinished, WrongGame
+from study.errors import (
+    DecisionConflict,
+    InvalidDecision,
+    LeaseLost,
+    NotPending,
+    RunFinished,
+    WrongGame,
+)
 
 # Close codes for fatal protocol errors (recoverable ones get an "error" message); the
 # message-level ones (4400, 4413, 4429) are in server/protocol.py.
@@ -113,6 +120,8 @@ class RunSession:
             closing = group.exceptions[0]  # type: ignore[assignment]
         except* WebSocketDisconnect:
             pass
+        except* LeaseLost:  # another process took the run over (study/leases.py)
+            closing = ProtocolClose(CLOSE_CONFLICT, "this run was opened in another window")
         if closing is not None:
             await self._close(closing.code, closing.reason)
         elif stop.is_set() and not self.ended:

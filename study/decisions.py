@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
@@ -26,6 +27,7 @@ def record_decision(
     decided_by: str,
     operator: str | None = None,
     reaction_time_ms: float | None = None,
+    fence: Callable[[Session], None] | None = None,
 ) -> tuple[Decision, bool]:
     """Store the move for ``request``'s game of run ``run_id`` and commit; (decision, created).
 
@@ -35,6 +37,8 @@ def record_decision(
     :class:`WrongGame`) and its run must not be finished (:class:`RunFinished`).  Invalid
     input raises :class:`InvalidDecision`.  Nothing is stored when an error is raised.
     The game's micro-conflict row is created or its game count updated in the same commit.
+    ``fence`` runs in that transaction just before the insert and may raise to refuse it
+    (a live run's lease, study/leases.py: :class:`LeaseLost`); then nothing is stored.
     """
     _validate(request, move, decided_by, operator, reaction_time_ms)
     for _ in range(_ATTEMPTS):
@@ -53,6 +57,8 @@ def record_decision(
             if stored is not None and seed_matches:
                 return _same_move(stored, move), False
             raise
+        if fence is not None:
+            fence(session)
         try:
             decision = _new_decision(
                 session, run, request, move, decided_by, operator, reaction_time_ms

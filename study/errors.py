@@ -40,3 +40,8 @@ class WrongGame(StudyError):
 
 class DecisionConflict(StudyError):
     """The game was already decided with the other move; the stored decision stands (HTTP 409)."""
+
+
+class LeaseLost(StudyError):
+    """Another server process took over the run (study/leases.py): this one must stop
+    driving it; nothing was stored (the WebSocket closes with 4409)."""

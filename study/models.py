@@ -202,6 +202,28 @@ class Run(Base):
     )
 
 
+class RunLease(Base):
+    """Which server process drives a live run (study/leases.py): one row per run ever played.
+
+    ``generation`` grows by one at every take-over and is never reset (a released lease
+    keeps its row with ``holder`` NULL), so a process can tell whether anyone else drove
+    the run since it did. ``sim_time`` and ``pending_index`` come with each heartbeat, for
+    the monitor of whichever process answers it.
+    """
+
+    __tablename__ = "run_leases"
+
+    run_id: Mapped[int] = mapped_column(
+        ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True, autoincrement=False
+    )
+    holder: Mapped[str | None] = mapped_column(String(200))  # None: released
+    generation: Mapped[int] = mapped_column(Integer)
+    acquired_at: Mapped[datetime] = mapped_column(default=utcnow)
+    heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
+    sim_time: Mapped[float | None] = mapped_column(Float)
+    pending_index: Mapped[int | None] = mapped_column(Integer)
+
+
 class MicroConflict(Base):
     """A micro-conflict of a run: a series of games against the same opponent(s)."""
 

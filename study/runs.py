@@ -5,6 +5,10 @@ the moves so far — by deterministic replay, so a run resumes exactly where it 
 a reload or a server restart.  ``submit`` commits a decision in its own transaction and
 only then lets the world resume; the caller acknowledges after ``submit`` returns.
 
+Several server processes: a LiveRun driven by a server carries that process's ``lease``
+(study/leases.py); its writes (decisions, the run's end) are refused with ``LeaseLost``
+once another process has taken the run over.
+
 Threads: a LiveRun wraps one pymunk space, which is not thread-safe.  Use it from one
 thread at a time (e.g. a per-run worker, or ``asyncio.to_thread`` calls that are awaited
 one after the other); an internal lock serialises calls that overlap anyway.
@@ -23,6 +27,7 @@ from sim import EpisodeEnd, World, WorldConfig, replay, scenario_config
 from sim.features import MOVES, DecisionRequest
 from study.decisions import get_decision, record_decision
 from study.errors import DecisionConflict, InvalidDecision, NotPending, RunFinished, WrongGame
+from study.leases import Lease
 from study.models import RUN_DONE_STATUSES, Decision, Run
 from study.plan import abort_run, finish_run, get_run, run_moves, start_run
 
@@ -54,6 +59,8 @@ class LiveRun:
         self._world = world
         self._applied = applied  # moves applied to the world = next decision_index
         self._end: EpisodeEnd | None = None
+        # The server process's lease (study/leases.py); every write is fenced by it.
+        self.lease: Lease | None = None
 
     @classmethod
     def open(cls, session_factory: SessionFactory, run_id: int) -> LiveRun:
@@ -108,6 +115,7 @@ class LiveRun:
             if isinstance(event, EpisodeEnd):
                 metrics = {**self._world.metrics(), "outcome": event.outcome}
                 with self._sessions() as session:
+                    self._fence(session)
                     finish_run(session, run_id=self.run_id, metrics=metrics)
                 self._end = event
             return event
@@ -151,6 +159,7 @@ class LiveRun:
     def abort(self, reason: str = "") -> None:
         """Store the run as aborted (the participant moves on to the next run)."""
         with self._lock, self._sessions() as session:
+            self._fence(session)
             abort_run(session, run_id=self.run_id, reason=reason)
 
     def snapshot(self) -> dict[str, Any]:
@@ -180,10 +189,16 @@ class LiveRun:
                 decided_by=decided_by,
                 operator=operator,
                 reaction_time_ms=reaction_time_ms,
+                fence=self._fence,
             )
             if inspect(decision).expired_attributes:  # a factory with expire_on_commit
                 session.refresh(decision)
             return decision
+
+    def _fence(self, session: Session) -> None:
+        """Refuse to write unless this process still holds the run (LeaseLost)."""
+        if self.lease is not None:
+            self.lease.fence(session)
 
     def _stored(self, decision_index: int, move: str) -> Decision:
         with self._sessions() as session:

@@ -104,4 +104,4 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
         )
         await session.serve(stop)
     finally:
-        handle.release(stop)
+        await registry.release(handle, stop)
