@@ -20,6 +20,7 @@ from tests.static.colour_science import RGB, contrast_ratio, over, parse_colour
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
 OVERRIDES = {"*": {"crowd_size": 25, "time_limit_s": 10.0}}
 WAIT_MS = 60_000
 ACTIVE = "() => document.activeElement && document.activeElement.id"
@@ -122,6 +123,8 @@ def test_consent_to_the_first_decision_by_keyboard(live_server: Any, page: Any) 
     assert "Decision" in page.inner_text("#announce")  # said by screen readers (aria-live)
     assert low_contrast(page, at_least=4) == []
     tab_to(page, "choice-c", limit=1)  # the first control after the prompt
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "keyboard-focus.png"))
     page.keyboard.press("d")  # the shortcut answers whatever has the focus
     page.wait_for_function("() => window.giveway.decisions.length === 1", timeout=WAIT_MS)
     assert page.evaluate("() => window.giveway.decisions[0].move") == "D"

@@ -24,6 +24,7 @@ from tests.browser.test_experimenter import PASSWORD, log_in
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
 PANEL = "https://app.prolific.com/submissions/complete"
 DONE = PANEL + "?cc={code}"
 BACK = PANEL + "?cc=NOCONSENT"
@@ -129,6 +130,8 @@ def test_a_prolific_participant_is_sent_back_with_their_code(
         assert code.startswith("GW-")
         assert page.get_attribute("#completion-link", "href") == DONE.replace("{code}", code)
         assert page.locator("#completion-go").is_visible()
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(ARTIFACTS / "panel-complete.png"))
         page.wait_for_url(f"{PANEL}**", timeout=15_000)  # the automatic redirect (5 s)
         assert page.url == DONE.replace("{code}", code)
         assert landed == [page.url]
