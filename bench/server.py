@@ -77,7 +77,7 @@ def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
             )
             labels = [f"bot-bench-{n}-{i}" for i in range(n)]
             people = study.create_participants(
-                session, study_id=created.id, n=n, external_labels=labels
+                session, study_id=created.id, n=n, external_labels=labels, is_bot=True
             )
             return [token for _, token in people]
     finally:

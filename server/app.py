@@ -10,6 +10,7 @@ from typing import Any
 import anyio.to_thread
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from server.http_errors import ERROR_RESPONSES
 from server.live_runs import LiveRunRegistry
@@ -28,6 +29,7 @@ from server.routes import (
 )
 from server.security_headers import SecurityHeaders
 from server.settings import STATIC_DIR, Settings, get_settings
+from server.valid_text import ValidText
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -80,7 +82,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(users.router, responses=ERROR_RESPONSES)
     app.include_router(admin_pages.router)
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
-    app.add_middleware(SecurityHeaders)
+    app.add_middleware(ValidText)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.allowed_host_names or ["*"])
+    app.add_middleware(SecurityHeaders)  # outermost: also on the 400 of an unknown host
     return app
 
 

@@ -10,7 +10,9 @@ An actor is found, in this order, from
 
 No actor: 401.  An actor without the permission (a participant, an experimenter on admin
 actions): 403.  The dependencies are ``Annotated`` aliases: ``ReaderDep`` (read study data),
-``StudyManagerDep``, ``AccountAdminDep``, ``JobAdminUserDep``, ``ActorDep`` (anyone known).
+``StudyManagerDep``, ``AccountAdminDep``, ``JobAdminDep``, ``ActorDep`` (anyone known), and
+for routes of one study ``StudyDep`` (the study, if the user owns it, shares it or is an
+admin) and ``StudyReaderDep`` (also its own participant).
 """
 
 from __future__ import annotations
@@ -22,9 +24,11 @@ from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session
 
 import study
-from server.deps import SessionDep, error_detail
+from server.deps import RowId, SessionDep
+from server.http_errors import answer_errors, error_detail
 from study.accounts import Permission, has_permission
-from study.models import Participant, User
+from study.models import Participant, Study, User
+from study.ownership import study_for_user
 from study.tokens import API_TOKEN_PREFIX, check_csrf, user_for_api_token, web_session_user
 
 SESSION_COOKIE = "gw_session"
@@ -118,9 +122,31 @@ require_study_manager = permission_dependency(
 require_account_admin = permission_dependency(Permission.MANAGE_ACCOUNTS, "only admins do this")
 require_jobs_permission = permission_dependency(Permission.MANAGE_JOBS, "only admins run jobs")
 
+def require_study_access(study_id: RowId, request: Request, session: SessionDep) -> Study:
+    """The study in the path, for a user who may work on it: an admin, its owner or a
+    collaborator (``study.ownership``); 401 / 403 otherwise, 404 if there is none."""
+    user = require_reader(request, session)
+    with answer_errors():
+        return study_for_user(session, study_id=study_id, user=user)
+
+
+def require_study_reader(study_id: RowId, request: Request, session: SessionDep) -> Actor:
+    """Who may read the study's description: a user with access, or its own participant."""
+    actor = require_actor(request, session)
+    if isinstance(actor, Participant):
+        if actor.study_id != study_id:
+            raise forbidden("not your study")
+        return actor
+    require_study_access(study_id, request, session)
+    return actor
+
+
 ActorDep = Annotated[Actor, Depends(require_actor)]
+StudyDep = Annotated[Study, Depends(require_study_access)]
+StudyReaderDep = Annotated[Actor, Depends(require_study_reader)]
 UserDep = Annotated[User, Depends(require_user)]
 ReaderDep = Annotated[User, Depends(require_reader)]
 StudyManagerDep = Annotated[User, Depends(require_study_manager)]
 AccountAdminDep = Annotated[User, Depends(require_account_admin)]
-JobAdminUserDep = Annotated[User, Depends(require_jobs_permission)]
+# The jobs API's guard (admins): an API token or a browser session with its CSRF token.
+JobAdminDep = Annotated[User, Depends(require_jobs_permission)]

@@ -11,13 +11,13 @@ from fastapi import Depends, HTTPException, Path, Request
 from sqlalchemy.orm import Session, sessionmaker
 
 import study
+from server.http_errors import error_detail
 from server.settings import Settings, get_settings
-from study.models import Participant, User
+from study.models import Participant
 from study.queue import JobQueue
 
 # study.participants.new_token() makes 32 URL-safe characters; accept a little latitude.
 TOKEN_RE = re.compile(r"[A-Za-z0-9_-]{16,128}")
-BOT_LABEL_PREFIX = "bot-"  # participants created by `giveway bots` (see docs/protocol.md)
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
@@ -27,8 +27,9 @@ def token_is_well_formed(token: str) -> bool:
 
 
 def is_bot(participant: Participant) -> bool:
-    """A bot participant: its decisions are stored as ``decided_by="bot"``; it may speed up."""
-    return (participant.external_label or "").startswith(BOT_LABEL_PREFIX)
+    """A bot participant (``participants.is_bot``, set only by the CLI or an admin): its
+    decisions are stored as ``decided_by="bot"``; it may speed up."""
+    return participant.is_bot
 
 
 def session_factory(request: Request) -> sessionmaker[Session]:
@@ -42,10 +43,6 @@ def get_db(request: Request) -> Iterator[Session]:
 
 
 SessionDep = Annotated[Session, Depends(get_db)]
-
-
-def error_detail(code: str, message: str) -> dict[str, str]:
-    return {"code": code, "message": message}
 
 
 def get_participant(token: str, session: SessionDep) -> Participant:
@@ -80,22 +77,6 @@ def get_job_queue(request: Request) -> JobQueue:
 
 _queue_lock = threading.Lock()
 JobQueueDep = Annotated[JobQueue, Depends(get_job_queue)]
-
-
-def require_job_admin(request: Request, session: SessionDep) -> User:
-    """The user behind the request, if allowed to run jobs and activate models.
-
-    The one place the jobs API is guarded: an API token (``Authorization: Bearer``) or a
-    logged-in browser session (with its CSRF token on state-changing requests) of a user
-    holding ``manage_jobs`` (admins); 401 without one, 403 for anyone else
-    (``server.auth``).
-    """
-    from server.auth import require_jobs_permission
-
-    return require_jobs_permission(request, session)
-
-
-JobAdminDep = Annotated[User, Depends(require_job_admin)]
 
 
 # A row id in a path or query: the columns are 32-bit integers on PostgreSQL, and larger

@@ -9,9 +9,16 @@ from typing import Any
 from fastapi import HTTPException
 from pydantic import BaseModel
 
-from server.deps import error_detail
 from study.accounts import AccountExists, Forbidden, InvalidAccount
 from study.errors import InvalidStudy, NotFound, StudyClosed
+from study.open_links import LabelInUse
+from study.participants import StudyFull
+
+
+def error_detail(code: str, message: str) -> dict[str, str]:
+    """The body of every API error: ``{"code": …, "message": …}``."""
+    return {"code": code, "message": message}
+
 
 # Most specific first: InvalidAccount is a ValueError too.
 _STATUS: list[tuple[type[Exception], int, str]] = [
@@ -19,7 +26,9 @@ _STATUS: list[tuple[type[Exception], int, str]] = [
     (InvalidAccount, 422, "invalid_account"),
     (InvalidStudy, 422, "invalid_study"),
     (AccountExists, 409, "exists"),
+    (StudyFull, 409, "study_full"),
     (StudyClosed, 409, "study_closed"),
+    (LabelInUse, 409, "label_in_use"),
     (Forbidden, 403, "forbidden"),
 ]
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from ipaddress import IPv4Network, IPv6Network, ip_network
 from pathlib import Path
+from urllib.parse import urlsplit
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 # The browser side (plain JS, no build step): `static/` beside the packages in a checkout,
@@ -45,6 +47,17 @@ class Settings(BaseSettings):
     public_url: str | None = Field(
         default=None, description="base URL printed in participant links (default: host:port)"
     )
+    allowed_hosts: str = Field(
+        default="127.0.0.1,localhost",
+        description="Host header values served, comma-separated (* any); public_url's host too",
+    )
+    trusted_proxies: str = Field(
+        default="",
+        description="addresses/networks whose X-Forwarded-For is believed, comma-separated",
+    )
+    open_link_visits_per_minute: float = Field(
+        default=30.0, gt=0, description="open-link visits per client address (429 past it)"
+    )
     queue_url: str | None = Field(
         default=None,
         description="job queue: redis://…, postgresql://…, sqlite:///…; default: SQLite file",
@@ -64,12 +77,40 @@ class Settings(BaseSettings):
         default=0.5, ge=0, description="s between progress writes of a running job"
     )
 
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _proxies_parse(cls, value: str) -> str:
+        for entry in filter(None, (p.strip() for p in value.split(","))):
+            ip_network(entry, strict=False)  # ValueError: a clear settings error at start
+        return value
+
     @property
     def resolved_database_url(self) -> str:
         """``database_url`` or, when unset, an SQLite file inside ``data_dir``."""
         if self.database_url:
             return self.database_url
         return f"sqlite:///{(self.data_dir / 'giveway.sqlite3').resolve()}"
+
+    @property
+    def allowed_host_names(self) -> list[str]:
+        """The Host header values served: ``allowed_hosts`` and ``public_url``'s host."""
+        names = [name.strip() for name in self.allowed_hosts.split(",") if name.strip()]
+        if self.host not in ("0.0.0.0", "::", ""):
+            names.append(self.host)  # a specific interface (e.g. a LAN address) is reachable
+        if self.public_url:
+            public_host = urlsplit(self.public_url).hostname
+            if public_host:
+                names.append(public_host)
+        return list(dict.fromkeys(names))
+
+    @property
+    def trusted_proxy_networks(self) -> list[IPv4Network | IPv6Network]:
+        """``trusted_proxies`` parsed (a bad entry fails when settings load)."""
+        return [
+            ip_network(p.strip(), strict=False)
+            for p in self.trusted_proxies.split(",")
+            if p.strip()
+        ]
 
     @property
     def base_url(self) -> str:

@@ -21,12 +21,12 @@ from functools import lru_cache
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import delete, select
+from sqlalchemy import delete, select, text
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from study.errors import NotFound, StudyError
-from study.models import ROLES, LoginAttempt, Participant, Run, User, utcnow
+from study.models import ROLES, LoginAttempt, Participant, User, utcnow
 from study.tokens import (
     WebSessionTokens,
     affected_rows,
@@ -48,9 +48,6 @@ __all__ = [
     "LoginThrottled",
     "Permission",
     "authenticate",
-    "can_read_run",
-    "can_read_study",
-    "can_read_study_data",
     "change_password",
     "check_login_allowed",
     "clear_login_failures",
@@ -63,6 +60,7 @@ __all__ = [
     "login",
     "login_key",
     "record_login_failure",
+    "reserve_login_attempt",
     "require_permission",
     "set_password",
     "set_role",
@@ -329,23 +327,67 @@ def purge_login_failures(
     return deleted
 
 
+def reserve_login_attempt(
+    session: Session,
+    *,
+    key: str,
+    now: datetime | None = None,
+    max_failures: int = LOGIN_MAX_FAILURES,
+    window: timedelta = LOGIN_WINDOW,
+) -> None:
+    """Count an attempt of ``key`` as failed *before* its password is checked.
+
+    Atomic per key, so concurrent attempts cannot all pass a check made before any of
+    them was counted: PostgreSQL takes a transaction-level advisory lock on the key,
+    SQLite's INSERT takes the database's write lock, and the count (this attempt
+    included) is read under it. Past ``max_failures`` the attempt is taken back and
+    :class:`LoginThrottled` raised; a successful login clears the key afterwards.
+    """
+    now = now or utcnow()
+    if session.get_bind().dialect.name == "postgresql":
+        lock_id = int(key[:15], 16)  # 60 bits of the key's sha256: fits a bigint
+        session.execute(text("SELECT pg_advisory_xact_lock(:id)"), {"id": lock_id})
+    session.execute(
+        delete(LoginAttempt).where(LoginAttempt.key == key, LoginAttempt.failed_at <= now - window)
+    )
+    attempt = LoginAttempt(key=key, failed_at=now)
+    session.add(attempt)
+    session.flush()
+    times = list(
+        session.scalars(
+            select(LoginAttempt.failed_at)
+            .where(
+                LoginAttempt.key == key,
+                LoginAttempt.failed_at > now - window,
+                LoginAttempt.id != attempt.id,
+            )
+            .order_by(LoginAttempt.failed_at)
+        )
+    )
+    if len(times) >= max_failures:
+        session.rollback()
+        frees_at = times[len(times) - max_failures] + window
+        raise LoginThrottled(max(1, int((frees_at - now).total_seconds() + 0.999)))
+    session.commit()
+
+
 def login(
     session: Session, *, email: str, password: str, client: str, now: datetime | None = None
 ) -> tuple[User, WebSessionTokens]:
     """The whole password login of a browser: throttle, authenticate, open a session.
 
-    Raises :class:`LoginThrottled` (nothing is verified then) or
-    :class:`InvalidCredentials` (the failure is counted).  On success the key's failures
-    are forgotten, ``last_login_at`` is set and the new session's tokens are returned.
+    The attempt is counted first (:func:`reserve_login_attempt`), so at most
+    :data:`LOGIN_MAX_FAILURES` passwords of one (email, client) are ever checked per
+    window, however many requests arrive at once. Raises :class:`LoginThrottled`
+    (nothing is verified then) or :class:`InvalidCredentials`. On success the key's
+    failures are forgotten, ``last_login_at`` is set and the new session's tokens are
+    returned.
     """
     now = now or utcnow()
     key = login_key(email, client)
-    check = check_login_allowed(session, key=key, now=now)
-    if not check.allowed:
-        raise LoginThrottled(check.retry_after_s)
+    reserve_login_attempt(session, key=key, now=now)
     user = authenticate(session, email=email, password=password)
     if user is None:
-        record_login_failure(session, key=key, now=now)
         raise InvalidCredentials("wrong email or password")
     clear_login_failures(session, key=key)
     user.last_login_at = now
@@ -391,25 +433,3 @@ def require_permission(actor: Actor | None, permission: Permission) -> None:
 def is_admin(actor: Actor | None) -> bool:
     user = _active_user(actor)
     return user is not None and user.role == "admin"
-
-
-def can_read_study(actor: Actor | None, study_id: int) -> bool:
-    """Whether ``actor`` may see a study's description (texts, scenarios).
-
-    Users see every study; a participant only the study of their own link.
-    """
-    if isinstance(actor, Participant):
-        return actor.study_id == study_id
-    return has_permission(actor, Permission.READ_DATA)
-
-
-def can_read_study_data(actor: Actor | None, study_id: int) -> bool:
-    """Whether ``actor`` may read a study's recorded data (monitor, export, replay)."""
-    return has_permission(actor, Permission.READ_DATA)
-
-
-def can_read_run(actor: Actor | None, run: Run) -> bool:
-    """Whether ``actor`` may see a run: users with data access, or the run's own participant."""
-    if isinstance(actor, Participant):
-        return run.participant_id == actor.id
-    return has_permission(actor, Permission.READ_DATA)

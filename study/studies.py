@@ -47,8 +47,13 @@ def create_study(
     completion_url: str | None = None,
     return_url: str | None = None,
     idle_reminder_s: int = DEFAULT_IDLE_REMINDER_S,
+    owner_id: int | None = None,
+    max_participants: int | None = None,
 ) -> Study:
     """Create an open study; every scenario is checked by building its world config.
+
+    ``owner_id``: the user who owns it (study.ownership; None: admins only).
+    ``max_participants``: a cap on its participants (None: none).
 
     Raises :class:`InvalidStudy` for an empty name or scenario list, an unknown scenario,
     ``runs_per_scenario < 1``, overrides that ``sim.scenario_config`` rejects or panel
@@ -62,6 +67,8 @@ def create_study(
         raise InvalidStudy("a study needs at least one scenario")
     if runs_per_scenario < 1:
         raise InvalidStudy(f"runs_per_scenario must be >= 1, got {runs_per_scenario}")
+    if max_participants is not None and max_participants < 1:
+        raise InvalidStudy(f"max_participants must be >= 1, got {max_participants}")
     overrides = _checked_overrides(crowd_overrides or {}, order, practice_scenario)
     panel = checked_panel_settings(panel_param, completion_url, return_url, idle_reminder_s)
     study = Study(
@@ -78,6 +85,8 @@ def create_study(
         completion_url=panel.completion_url,
         return_url=panel.return_url,
         idle_reminder_s=panel.idle_reminder_s,
+        owner_id=owner_id,
+        max_participants=max_participants,
     )
     for scenario in order:
         _check_config(study, scenario, practice=False)

@@ -9,6 +9,8 @@ import socket
 import pytest
 
 CHROMIUM = "/usr/bin/chromium"
+# Starlette's TestClient sends "Host: testserver"; the app serves only allowed hosts.
+os.environ.setdefault("GIVEWAY_ALLOWED_HOSTS", "127.0.0.1,localhost,testserver")
 REQUIRE_SERVICES = os.environ.get("GIVEWAY_REQUIRE_SERVICES") == "1"
 
 

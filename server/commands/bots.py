@@ -1,10 +1,12 @@
 """``giveway bots``: bot participants play a study through the real HTTP + WebSocket path.
 
-The command creates ``--participants`` new participants of the study directly in the
-database (so it runs where the server's database is reachable), labelled
-``bot-<operator>-<n>``: the server treats exactly those as bots (``decided_by = "bot"``,
-speed-up allowed, the full decision request revealed to their operator). Then each one
-plays its whole study against the server at ``--url``, concurrently.
+The command first checks that the server at ``--url`` answers, then creates
+``--participants`` new participants of the study directly in the database (so it runs
+where the server's database is reachable) with the ``is_bot`` flag, labelled
+``bot-<operator>-<n>``: the server treats them as bots (``decided_by = "bot"``, speed-up
+allowed, the full decision request revealed to their operator). Then each one plays its
+whole study against the server, concurrently. Bots that could not play a single game
+(the server went away) are deleted again, so no empty participant is left behind.
 """
 
 from __future__ import annotations
@@ -17,11 +19,10 @@ from typing import Annotated
 import typer
 
 from server.bot_client import BotError, BotParticipant, BotStats
-from server.deps import BOT_LABEL_PREFIX
 
 
-def create_bot_participants(study_id: int, n: int, operator: str) -> list[str]:
-    """``n`` new bot participants of ``study_id``; returns their link tokens."""
+def create_bot_participants(study_id: int, n: int, operator: str) -> list[tuple[int, str]]:
+    """``n`` new bot participants of ``study_id``; returns their (id, link token)."""
     from server.settings import get_settings
     from study import create_participants, make_engine, make_session_factory, upgrade
 
@@ -29,13 +30,40 @@ def create_bot_participants(study_id: int, n: int, operator: str) -> list[str]:
     upgrade(url)
     engine = make_engine(url)
     batch = secrets.token_hex(3)  # labels stay unique across several `giveway bots` calls
-    labels = [f"{BOT_LABEL_PREFIX}{operator}-{batch}-{i}" for i in range(n)]
+    labels = [f"bot-{operator}-{batch}-{i}" for i in range(n)]
     try:
         with make_session_factory(engine)() as session:
-            created = create_participants(session, study_id=study_id, n=n, external_labels=labels)
-            return [token for _, token in created]
+            created = create_participants(
+                session, study_id=study_id, n=n, external_labels=labels, is_bot=True
+            )
+            return [(participant.id, token) for participant, token in created]
     finally:
         engine.dispose()
+
+
+def remove_unplayed(participant_ids: list[int]) -> int:
+    """Delete those of the bots that recorded no decision; how many went."""
+    from server.settings import get_settings
+    from study import make_engine, make_session_factory
+    from study.participants import delete_unplayed_participants
+
+    engine = make_engine(get_settings().resolved_database_url)
+    try:
+        with make_session_factory(engine)() as session:
+            return delete_unplayed_participants(session, participant_ids=participant_ids)
+    finally:
+        engine.dispose()
+
+
+def server_answers(base: str) -> str | None:
+    """None if ``base``'s /api/health answers, else why not."""
+    import httpx
+
+    try:
+        response = httpx.get(f"{base}/api/health", timeout=10)
+    except httpx.HTTPError as exc:
+        return f"the server at {base} is unreachable ({exc})"
+    return None if response.status_code == 200 else f"{base}/api/health: {response.status_code}"
 
 
 async def play_all(url: str, tokens: list[str], operator: str, speed: float) -> list[BotStats]:
@@ -71,17 +99,22 @@ def bots(
         raise typer.BadParameter(
             f"at most {settings.max_bot_speed} (GIVEWAY_MAX_BOT_SPEED)", param_hint="--speed"
         )
+    base = (url or settings.base_url).rstrip("/")
+    problem = server_answers(base)
+    if problem:
+        typer.echo(f"error: {problem}; no bot participant was made", err=True)
+        raise typer.Exit(1)
     try:
-        tokens = create_bot_participants(study, participants, operator)
+        made = create_bot_participants(study, participants, operator)
     except StudyError as exc:
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(1) from None
-    base = (url or settings.base_url).rstrip("/")
     typer.echo(f"{participants} bot(s) playing study {study} at {base} ...", err=True)
     try:
-        results = asyncio.run(play_all(base, tokens, operator, speed))
-    except BotError as exc:
-        typer.echo(f"error: {exc}", err=True)
+        results = asyncio.run(play_all(base, [token for _, token in made], operator, speed))
+    except (BotError, OSError) as exc:
+        removed = remove_unplayed([pid for pid, _ in made])
+        typer.echo(f"error: {exc} ({removed} bot(s) without a decision removed)", err=True)
         raise typer.Exit(1) from None
     for i, stats in enumerate(results):
         rtt = statistics.median(stats.ack_ms) if stats.ack_ms else float("nan")

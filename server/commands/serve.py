@@ -66,6 +66,9 @@ def serve(
             ws_per_message_deflate=False,  # frames are small; compressing 25 a second costs CPU
             log_level="info",
             access_log=False,
+            # uvicorn would believe X-Forwarded-For from any local peer; the app reads it
+            # only from GIVEWAY_TRUSTED_PROXIES (server/client_address.py).
+            proxy_headers=False,
         )
 
 

@@ -16,6 +16,7 @@ from study import (
     create_study,
     list_studies,
 )
+from study.accounts import user_by_email
 from study.export_formats import FORMATS, write_decisions
 from study.studies import get_study
 
@@ -25,6 +26,17 @@ EXPORT_FORMATS = FORMATS
 def _links(base_url: str | None, tokens: list[str]) -> list[str]:
     base = (base_url or get_settings().base_url).rstrip("/")
     return [f"{base}/p/{token}" for token in tokens]
+
+
+def scenario_list(text: str) -> list[str]:
+    """``a,b,d`` as a list; an empty entry (``a,,b``, a trailing comma) is an error."""
+    order = [part.strip() for part in text.split(",")]
+    if not all(order):
+        raise typer.BadParameter(
+            f"{text!r} has an empty scenario (e.g. a,,b); list them like a,b,d",
+            param_hint="--scenarios",
+        )
+    return order
 
 
 def create(
@@ -49,8 +61,15 @@ def create(
         str | None,
         typer.Option(help='scenario overrides as JSON: {"*": {...}, "b": {"crowd_size": 40}}'),
     ] = None,
+    owner: Annotated[
+        str | None, typer.Option(help="owner's email (default: none, only admins see it)")
+    ] = None,
+    max_participants: Annotated[
+        int | None, typer.Option(min=1, help="cap on participants (default: none)")
+    ] = None,
 ) -> None:
     """Create a study and print one participant link per line."""
+    order = scenario_list(scenarios)
     crowd_overrides: dict[str, Any] = {}
     if overrides:
         try:
@@ -60,10 +79,18 @@ def create(
         if not isinstance(crowd_overrides, dict):
             raise typer.BadParameter("must be a JSON object", param_hint="--overrides")
     with cli_session() as session:
+        owner_id = None
+        if owner is not None:
+            found = user_by_email(session, email=owner)
+            if found is None:
+                raise typer.BadParameter(f"no user has the email {owner!r}", param_hint="--owner")
+            owner_id = found.id
         study = create_study(
             session,
             name=name,
-            scenarios=scenarios.split(","),
+            scenarios=order,
+            owner_id=owner_id,
+            max_participants=max_participants,
             runs_per_scenario=runs_per_scenario,
             practice=practice,
             practice_scenario=practice_scenario,

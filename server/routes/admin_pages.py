@@ -12,14 +12,34 @@ import html
 from fastapi import APIRouter, Request
 from fastapi.responses import FileResponse, HTMLResponse, RedirectResponse, Response
 
-from server.deps import SessionDep
-from server.settings import STATIC_DIR
+from server.client_address import client_address
+from server.deps import SessionDep, SettingsDep
+from server.rate_limits import AddressRateLimit
+from server.settings import STATIC_DIR, Settings
 from study.errors import InvalidStudy, NotFound, StudyClosed
-from study.open_links import study_for_open_token, visit_open_link
+from study.open_links import LabelInUse, study_for_open_token, visit_open_link
+from study.participants import StudyFull
 
 OPEN_COOKIE_PREFIX = "gw_open_"  # + study id: the visitor's participant token
 OPEN_COOKIE_AGE_S = 30 * 24 * 3600
 NO_STORE = {"Cache-Control": "no-store"}
+LABEL_IN_USE_TEXT = (
+    "Someone with this ID is already taking part, in another browser. If that was you,"
+    " please continue in that browser. If you cannot, ask the experimenter to release"
+    " your ID, then open your link again."
+)
+
+
+def open_link_limit(request: Request, settings: Settings) -> AddressRateLimit:
+    """The app's open-link rate limit (made on first use from the settings)."""
+    state = request.app.state
+    limit: AddressRateLimit | None = getattr(state, "open_link_limit", None)
+    if limit is None:
+        limit = state.open_link_limit = AddressRateLimit(
+            per_minute=settings.open_link_visits_per_minute
+        )
+    return limit
+
 
 router = APIRouter(include_in_schema=False)
 
@@ -45,12 +65,21 @@ def _message(status: int, title: str, text: str) -> HTMLResponse:
 
 
 @router.get("/o/{token}")
-def open_link(token: str, request: Request, session: SessionDep) -> Response:
+def open_link(token: str, request: Request, session: SessionDep, settings: SettingsDep) -> Response:
     """A visit of a study's open link: a new participant, or the visitor's own again.
 
     The visitor's label (a panel's participant id) is the URL parameter named by the
-    study's ``panel_param`` (``label`` unless set, e.g. ``PROLIFIC_PID``).
+    study's ``panel_param`` (``label`` unless set, e.g. ``PROLIFIC_PID``); what a known
+    label leads to is ``study.open_links.visit_open_link``'s takeover rule. Visits are
+    rate-limited per client address (429 with ``Retry-After``).
     """
+    wait = open_link_limit(request, settings).retry_after_s(
+        client_address(request, settings.trusted_proxy_networks)
+    )
+    if wait:
+        page = _message(429, "Too many visits", f"Please try again in {wait} seconds.")
+        page.headers["Retry-After"] = str(wait)
+        return page
     found = study_for_open_token(session, token=token)
     known = request.cookies.get(f"{OPEN_COOKIE_PREFIX}{found.id}") if found else None
     label = request.query_params.get(found.panel_param) if found else None
@@ -58,8 +87,12 @@ def open_link(token: str, request: Request, session: SessionDep) -> Response:
         visit = visit_open_link(session, token=token, label=label, known_token=known)
     except NotFound:
         return _message(404, "This link does not work", "No study has this link.")
+    except StudyFull:
+        return _message(409, "This study is full", "It has all the participants it needs.")
     except StudyClosed:
         return _message(409, "This study is closed", "It takes no new participants.")
+    except LabelInUse:
+        return _message(409, "This ID has already started", LABEL_IN_USE_TEXT)
     except InvalidStudy as error:
         return _message(422, "This link does not work", str(error))
     response = RedirectResponse(f"/p/{visit.token}", status_code=303, headers=NO_STORE)

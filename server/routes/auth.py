@@ -3,7 +3,10 @@
 A login sets two cookies: ``gw_session`` (HttpOnly, SameSite=Lax, Secure over https) and
 ``gw_csrf`` (readable by the page, which echoes it in ``X-CSRF-Token``).  Failed logins
 are throttled per (email, address) by ``study.accounts.login`` and, more coarsely, per
-address here: 429 with ``Retry-After``.  Passwords are never logged or echoed.
+address here: 429 with ``Retry-After``; each attempt is counted before its password is
+checked, so concurrent attempts cannot slip past the limit. The address is the peer's,
+or ``X-Forwarded-For``'s from a ``GIVEWAY_TRUSTED_PROXIES`` peer (``server.client_address``).
+Passwords are never logged or echoed.
 """
 
 from __future__ import annotations
@@ -14,15 +17,16 @@ from fastapi import APIRouter, HTTPException, Request, Response
 from pydantic import BaseModel, Field
 
 from server.auth import CSRF_COOKIE, SESSION_COOKIE, ActorDep, UserDep
-from server.deps import SessionDep, error_detail
+from server.client_address import client_address
+from server.deps import SessionDep, SettingsDep
+from server.http_errors import error_detail
 from study.accounts import (
     InvalidCredentials,
     LoginThrottled,
-    check_login_allowed,
     clear_login_failures,
     login,
     login_key,
-    record_login_failure,
+    reserve_login_attempt,
 )
 from study.models import Participant, User
 from study.tokens import SESSION_LIFETIME, end_web_session
@@ -58,19 +62,19 @@ def _throttled(retry_after_s: int) -> HTTPException:
 
 
 @router.post("/login")
-def log_in(body: LoginBody, request: Request, response: Response, session: SessionDep) -> Any:
+def log_in(
+    body: LoginBody, request: Request, response: Response, session: SessionDep,
+    settings: SettingsDep,
+) -> Any:  # fmt: skip
     """Password login: sets the session and CSRF cookies; 401 wrong, 429 throttled."""
-    client = request.client.host if request.client else "unknown"
+    client = client_address(request, settings.trusted_proxy_networks)
     address_key = login_key("*", client)
-    check = check_login_allowed(session, key=address_key, max_failures=ADDRESS_MAX_FAILURES)
-    if not check.allowed:
-        raise _throttled(check.retry_after_s)
     try:
+        reserve_login_attempt(session, key=address_key, max_failures=ADDRESS_MAX_FAILURES)
         user, tokens = login(session, email=body.email, password=body.password, client=client)
     except LoginThrottled as error:
         raise _throttled(error.retry_after_s) from None
     except InvalidCredentials:
-        record_login_failure(session, key=address_key)
         raise HTTPException(
             401, error_detail("invalid_credentials", "wrong email or password")
         ) from None

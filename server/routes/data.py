@@ -12,10 +12,9 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 
-import study
-from server.auth import ReaderDep, require_reader
-from server.deps import MAX_ROW_ID, RowId, SessionDep, error_detail, session_factory
-from server.http_errors import answer_errors
+from server.auth import StudyDep, require_reader
+from server.deps import MAX_ROW_ID, SessionDep, session_factory
+from server.http_errors import answer_errors, error_detail
 from server.live_view import monitor_rows
 from study.dataset_stats import dataset_stats
 from study.dictionary import dictionary_json
@@ -52,21 +51,18 @@ FiltersDep = Annotated[Filters, Query()]
 
 
 @router.get("/api/studies/{study_id}/monitor")
-def monitor(study_id: RowId, request: Request, session: SessionDep, user: ReaderDep) -> Any:
+def monitor(record: StudyDep, request: Request, session: SessionDep) -> Any:
     """Every participant: progress, current run and game, decisions, session state."""
     with answer_errors():
-        people = study_progress(session, study_id=study_id)
+        people = study_progress(session, study_id=record.id)
     registry = getattr(request.app.state, "registry", None)
-    return {"study_id": study_id, "participants": monitor_rows(people, registry)}
+    return {"study_id": record.id, "participants": monitor_rows(people, registry)}
 
 
 @router.get("/api/studies/{study_id}/stats")
-def stats(study_id: RowId, filters: FiltersDep, session: SessionDep) -> dict[str, Any]:
+def stats(record: StudyDep, filters: FiltersDep, session: SessionDep) -> dict[str, Any]:
     """Rows per scenario and participant, C/D balance, the humans' reaction times."""
-    kwargs = filters.service_kwargs(study_id)
-    with answer_errors():
-        study.get_study(session, study_id=study_id)
-    return dataset_stats(session, **kwargs)
+    return dataset_stats(session, **filters.service_kwargs(record.id))
 
 
 @router.get(
@@ -75,7 +71,7 @@ def stats(study_id: RowId, filters: FiltersDep, session: SessionDep) -> dict[str
     responses={200: {"content": {t.split(";")[0]: {} for t in MEDIA_TYPES.values()}}},
 )
 def export(
-    study_id: RowId,
+    record: StudyDep,
     filters: FiltersDep,
     request: Request,
     session: SessionDep,
@@ -84,9 +80,8 @@ def export(
     """The study's decisions as CSV, JSON Lines, Parquet or ARFF, streamed."""
     if format not in FORMATS:
         raise HTTPException(422, error_detail("invalid_format", f"format is one of {FORMATS}"))
-    kwargs = filters.service_kwargs(study_id)
-    with answer_errors():
-        study.get_study(session, study_id=study_id)
+    kwargs = filters.service_kwargs(record.id)
+    study_id = record.id
     factory = session_factory(request)
 
     def chunks() -> Any:

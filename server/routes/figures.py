@@ -13,12 +13,15 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException
 from fastapi.responses import FileResponse
 
-from server.deps import RowId, SessionDep, error_detail, require_job_admin
-from server.http_errors import answer_errors
+from server.auth import require_jobs_permission
+from server.deps import RowId, SessionDep
+from server.http_errors import answer_errors, error_detail
 from study.jobs import get_job
 from study.models import Job
 
-router = APIRouter(prefix="/api/jobs", tags=["jobs"], dependencies=[Depends(require_job_admin)])
+router = APIRouter(
+    prefix="/api/jobs", tags=["jobs"], dependencies=[Depends(require_jobs_permission)]
+)
 
 FIGURE_NAME = re.compile(r"[a-z0-9_]{1,64}\.(svg|png)")
 MEDIA = {"svg": "image/svg+xml", "png": "image/png"}

@@ -11,14 +11,16 @@ from typing import Any
 from fastapi import APIRouter, Depends, HTTPException, Query
 from pydantic import BaseModel, Field
 
-from server.deps import MAX_ROW_ID, JobQueueDep, RowId, SessionDep, error_detail, require_job_admin
+from server.auth import require_jobs_permission
+from server.deps import MAX_ROW_ID, JobQueueDep, RowId, SessionDep
+from server.http_errors import error_detail
 from study.errors import NotFound
 from study.jobs import InvalidJob, JobFinished, get_job, list_jobs, request_cancel
 from study.model_registry import activate_model, get_model, list_models
 from study.models import JOB_KINDS, JOB_STATUSES, Job, TrainedModel
 from study.queue import QueueUnavailable
 
-router = APIRouter(prefix="/api", tags=["jobs"], dependencies=[Depends(require_job_admin)])
+router = APIRouter(prefix="/api", tags=["jobs"], dependencies=[Depends(require_jobs_permission)])
 
 
 class JobRequest(BaseModel):

@@ -1,6 +1,7 @@
 """``GET /api/runs/{id}/replay``: a stored run rebuilt for playback (``study.replay_view``).
 
-Users with data access may replay any run; a participant's token only their own runs.
+Users may replay the runs of studies they may access (owner, collaborator, admin); a
+participant's token only their own runs.
 A finished run never changes, so its encoded playback is cached (a few runs).
 """
 
@@ -15,8 +16,8 @@ from fastapi import APIRouter, Query, Response
 from server.auth import ActorDep, forbidden
 from server.deps import RowId, SessionDep
 from server.http_errors import answer_errors
-from study.accounts import can_read_run
-from study.models import RUN_DONE_STATUSES
+from study.models import RUN_DONE_STATUSES, Participant
+from study.ownership import study_for_user
 from study.plan import get_run
 from study.replay_view import replay_run
 
@@ -41,8 +42,12 @@ def replay(
     """Frames, and at each game its state, the move taken and the hidden payoffs."""
     with answer_errors():
         run = get_run(session, run_id=run_id)
-    if not can_read_run(actor, run):
-        raise forbidden("not your run")
+    if isinstance(actor, Participant):
+        if run.participant_id != actor.id:
+            raise forbidden("not your run")
+    else:
+        with answer_errors():
+            study_for_user(session, study_id=run.study_id, user=actor)
     database = session.get_bind().engine.url.render_as_string(hide_password=True)
     key = (database, run_id, frame_every_s)
     with _cache_lock:

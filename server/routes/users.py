@@ -12,8 +12,8 @@ from fastapi import APIRouter, HTTPException
 from pydantic import BaseModel, Field
 
 from server.auth import AccountAdminDep, UserDep
-from server.deps import RowId, SessionDep, error_detail
-from server.http_errors import answer_errors
+from server.deps import RowId, SessionDep
+from server.http_errors import answer_errors, error_detail
 from server.routes.auth import user_json
 from study.accounts import (
     create_user,

@@ -135,7 +135,7 @@ def test_an_admin_trains_activates_and_deploys_a_model(workbench: LiveServer, pa
 
     with sessions() as session:
         [(_, token)] = study.create_participants(
-            session, study_id=condition_study, n=1, external_labels=["bot-watcher-0"]
+            session, study_id=condition_study, n=1, external_labels=["bot-watcher-0"], is_bot=True
         )
     bot = BotParticipant(workbench.url, token, bot_operator("hawk"), speed=10.0)
     played: list[Any] = []  # Playwright's loop owns this thread: the bot gets its own

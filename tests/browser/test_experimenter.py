@@ -76,7 +76,7 @@ def test_an_experimenter_runs_a_study_from_the_browser(live_server: Any, page: A
 
     with live_server.sessions() as session:  # a bot, as `giveway bots` makes them
         [(bot, token)] = study.create_participants(
-            session, study_id=study_id, n=1, external_labels=["bot-noisy-1"]
+            session, study_id=study_id, n=1, external_labels=["bot-noisy-1"], is_bot=True
         )
     page.click("#to-monitor")
     page.wait_for_selector("#monitor-rows tr")

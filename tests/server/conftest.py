@@ -82,7 +82,7 @@ def make_study(sessions: sessionmaker[Session]) -> MakeStudy:
             )
             labels = [f"bot-test-{i}" if bots else None for i in range(n)]
             people = study.create_participants(
-                session, study_id=created.id, n=n, external_labels=labels
+                session, study_id=created.id, n=n, external_labels=labels, is_bot=bots
             )
             return StudyLinks(created.id, [t for _, t in people], [p.id for p, _ in people])
 

@@ -3,8 +3,10 @@
 Every route is either public (listed in ``PUBLIC``) or listed in ``PROTECTED`` with the
 least role it needs; a route in neither fails the test, so a new route cannot ship
 without a decision about who may call it.  Each protected route is then called by
-nobody (401), a bad token (401), a participant of another study (403), an experimenter
-(403 on admin actions) and an admin.
+nobody (401), a bad token (401), a participant of another study (403), the experimenter
+who owns the study in the path (403 on admin actions), an experimenter it is shared with
+(403 where only the owner may act), an experimenter it is not shared with (403 on every
+route of that study) and an admin.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from server.settings import Settings
 from study.accounts import create_user
 from study.jobs import create_job
 from study.model_registry import register_model
+from study.ownership import add_collaborator
 from study.tokens import create_api_token, list_api_tokens
 
 # Reached without an account: pages, the participant's own API (its token is in the path),
@@ -49,25 +52,31 @@ PUBLIC = {
 }
 
 # The least role each route needs: "user" (any account), "reader"/"manager" (experimenters
-# and admins), "admin", or "actor" (users, and a participant for their own things).
+# and admins), "admin", or "actor" (users, and a participant for their own things);
+# "study": the study's owner, its collaborators and admins; "sharer": its owner and admins.
 PROTECTED: dict[tuple[str, str], str] = {
     ("POST", "/api/auth/logout"): "user",
     ("GET", "/api/auth/me"): "actor",
     ("GET", "/api/studies"): "reader",
     ("POST", "/api/studies"): "manager",
-    ("GET", "/api/studies/{study_id}"): "actor",
-    ("PUT", "/api/studies/{study_id}"): "manager",
-    ("POST", "/api/studies/{study_id}/close"): "manager",
-    ("POST", "/api/studies/{study_id}/reopen"): "manager",
-    ("POST", "/api/studies/{study_id}/links"): "manager",
-    ("POST", "/api/studies/{study_id}/open-link"): "manager",
-    ("DELETE", "/api/studies/{study_id}/open-link"): "manager",
+    ("GET", "/api/studies/{study_id}"): "study",
+    ("PUT", "/api/studies/{study_id}"): "study",
+    ("POST", "/api/studies/{study_id}/close"): "study",
+    ("POST", "/api/studies/{study_id}/reopen"): "study",
+    ("POST", "/api/studies/{study_id}/links"): "study",
+    ("POST", "/api/studies/{study_id}/open-link"): "study",
+    ("DELETE", "/api/studies/{study_id}/open-link"): "study",
     ("PUT", "/api/studies/{study_id}/condition"): "admin",
-    ("GET", "/api/studies/{study_id}/monitor"): "reader",
-    ("GET", "/api/studies/{study_id}/stats"): "reader",
-    ("GET", "/api/studies/{study_id}/export"): "reader",
+    ("GET", "/api/studies/{study_id}/monitor"): "study",
+    ("GET", "/api/studies/{study_id}/stats"): "study",
+    ("GET", "/api/studies/{study_id}/export"): "study",
     ("GET", "/api/dictionary"): "reader",
-    ("GET", "/api/runs/{run_id}/replay"): "actor",
+    ("GET", "/api/runs/{run_id}/replay"): "study",
+    ("POST", "/api/studies/{study_id}/bots"): "admin",
+    ("POST", "/api/studies/{study_id}/participants/{participant_id}/release"): "study",
+    ("GET", "/api/studies/{study_id}/collaborators"): "study",
+    ("POST", "/api/studies/{study_id}/collaborators"): "sharer",
+    ("DELETE", "/api/studies/{study_id}/collaborators/{user_id}"): "sharer",
     ("GET", "/api/users"): "admin",
     ("POST", "/api/users"): "admin",
     ("PATCH", "/api/users/{user_id}"): "admin",
@@ -126,6 +135,10 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[World]:
                 )
                 for role in ("experimenter", "admin")
             }
+            for name in ("collaborator", "stranger"):
+                users[name] = create_user(
+                    session, email=f"{name}@example.org", password=PASSWORD, role="experimenter"
+                )
             headers = {
                 role: {"Authorization": f"Bearer {create_api_token(session, user=u, name='t')}"}
                 for role, u in users.items()
@@ -134,6 +147,11 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[World]:
             mine, other = (
                 study.create_study(session, name=name, scenarios=["a"], practice=False)
                 for name in ("mine", "other")
+            )
+            other.owner_id = users["experimenter"].id  # "experimenter" owns the study in paths
+            session.commit()
+            add_collaborator(
+                session, study_id=other.id, email="collaborator@example.org", by=users["admin"]
             )
             [(me, my_token)] = study.create_participants(session, study_id=mine.id, n=1)
             [(them, _)] = study.create_participants(session, study_id=other.id, n=1)
@@ -152,7 +170,8 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[World]:
                 "my_run_id": my_run.id,
                 "job_id": job.id,
                 "model_id": model.id,
-                "user_id": users["experimenter"].id,
+                "user_id": users["admin"].id,  # PATCH: no change; unshare: not shared, a no-op
+                "participant_id": them.id,
                 "token_id": tokens[-1].id,
                 "name": "rf_oob.svg",
             }
@@ -163,10 +182,15 @@ def world(tmp_path_factory: pytest.TempPathFactory) -> Iterator[World]:
         yield World(client, ids, headers)
 
 
+# Bodies that pass validation where the answer depends on who asks after it.
+BODIES = {("POST", "/api/studies/{study_id}/collaborators"): {"email": "admin@example.org"}}
+
+
 def call(world: World, method: str, path: str, who: str, **ids: Any) -> Any:
     values = {**world.ids, **ids}
     url = re.sub(r"\{(\w+)\}", lambda m: str(values[m.group(1)]), path)
     body: dict[str, Any] | None = {} if method in ("POST", "PUT", "PATCH") else None
+    body = BODIES.get((method, path), body)
     return world.client.request(method, url, headers=world.headers[who], json=body)
 
 
@@ -189,14 +213,55 @@ def test_protected_route(world: World, method: str, path: str) -> None:
         assert response.status_code == 200 and "participant" in response.json()
     else:  # another study's data, or an account's action
         assert response.status_code == 403, response.text
-    response = call(world, method, path, "experimenter")
-    if level == "admin":
-        assert response.status_code == 403, response.text
-    else:
-        assert response.status_code not in (401, 403), response.text
-        assert response.status_code < 500
-    response = call(world, method, path, "admin")
-    assert response.status_code not in (401, 403) and response.status_code < 500, response.text
+    allowed = {
+        "experimenter": level != "admin",  # the owner of the study in the path
+        "collaborator": level not in ("admin", "sharer"),
+        "stranger": level not in ("admin", "sharer", "study"),
+        "admin": True,
+    }
+    for who, may in allowed.items():
+        response = call(world, method, path, who)
+        if may:
+            assert response.status_code not in (401, 403), (who, response.text)
+            assert response.status_code < 500, (who, response.text)
+        else:
+            assert response.status_code == 403, (who, response.text)
+
+
+def test_experimenters_list_only_their_own_and_shared_studies(world: World) -> None:
+    def names(who: str) -> list[str]:
+        response = call(world, "GET", "/api/studies", who)
+        assert response.status_code == 200
+        return sorted(s["name"] for s in response.json()["studies"] if s["name"] in NAMES)
+
+    assert names("experimenter") == ["other"]  # owner
+    assert names("collaborator") == ["other"]  # shared with them
+    assert names("stranger") == []
+    assert names("admin") == ["mine", "other"]  # "mine" has no owner: admins only
+
+
+NAMES = ("mine", "other")
+
+
+def test_the_owner_shares_and_unshares_a_study(world: World) -> None:
+    path = "/api/studies/{study_id}/collaborators"
+    added = world.client.post(
+        path.format(study_id=world.ids["study_id"]),
+        headers=world.headers["experimenter"], json={"email": "stranger@example.org"},
+    )  # fmt: skip
+    assert added.status_code == 201, added.text
+    assert call(world, "GET", "/api/studies/{study_id}/monitor", "stranger").status_code == 200
+    listed = call(world, "GET", path, "collaborator").json()
+    assert listed["owner"]["email"] == "experimenter@example.org"
+    assert "stranger@example.org" in [u["email"] for u in listed["collaborators"]]
+    removed = call(world, "DELETE", path + "/{user_id}", "experimenter", user_id=added.json()["id"])
+    assert removed.status_code == 200
+    assert call(world, "GET", "/api/studies/{study_id}/monitor", "stranger").status_code == 403
+    unknown = world.client.post(
+        path.format(study_id=world.ids["study_id"]),
+        headers=world.headers["experimenter"], json={"email": "nobody@example.org"},
+    )  # fmt: skip
+    assert unknown.status_code == 404
 
 
 def test_a_participant_reaches_their_own_run_and_study_only(world: World) -> None:

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import logging
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
+import httpx
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import select
@@ -11,8 +14,10 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from server.app import create_app
 from server.settings import Settings
-from study.accounts import create_user
+from study.accounts import LOGIN_MAX_FAILURES, create_user
+from study.db import make_engine, make_session_factory
 from study.models import Base
+from tests.server.job_helpers import free_port, serve_process, stop
 
 PASSWORD = "a long secret phrase 42"
 NEW_PASSWORD = "another long secret 77"
@@ -129,3 +134,64 @@ def test_passwords_are_never_stored_logged_or_echoed(
         assert secret not in stored
         assert secret not in caplog.text
         assert not any(secret in a.text for a in answers)
+
+
+def test_concurrent_wrong_logins_check_at_most_the_limit_of_passwords(
+    client: TestClient, admin: str
+) -> None:
+    """Every attempt is counted before its check: 40 at once get 5 checks (401), 35 x 429."""
+
+    def attempt(_: int) -> int:
+        return client.post(
+            "/api/auth/login", json={"email": admin, "password": "wrong password 1"}
+        ).status_code
+
+    with ThreadPoolExecutor(max_workers=40) as pool:
+        codes = list(pool.map(attempt, range(40)))
+    assert codes.count(401) == LOGIN_MAX_FAILURES, codes
+    assert codes.count(429) == 40 - LOGIN_MAX_FAILURES
+
+
+def test_forwarded_for_is_believed_only_from_a_trusted_proxy(
+    settings: Settings, admin: str
+) -> None:
+    wrong = {"email": admin, "password": "wrong password 1"}
+
+    def codes(app_settings: Settings) -> list[int]:
+        with TestClient(create_app(app_settings), client=("127.0.0.1", 1000)) as local:
+            return [
+                local.post(
+                    "/api/auth/login", json=wrong, headers={"X-Forwarded-For": f"203.0.113.{i}"}
+                ).status_code
+                for i in range(7)
+            ]
+
+    # Untrusted (the default): a local peer's header changes nothing; 5 checks, then 429.
+    assert codes(settings) == [401] * 5 + [429] * 2
+    trusted = settings.model_copy(update={"trusted_proxies": "127.0.0.1/32"})
+    assert codes(trusted) == [401] * 7  # seven clients behind the proxy, one try each
+
+
+def test_giveway_serve_ignores_forwarded_for_from_a_local_peer(tmp_path: Path) -> None:
+    """uvicorn's own proxy-header rewriting is off: X-Forwarded-For cannot dodge throttling."""
+    port = free_port()
+    database = f"sqlite:///{tmp_path / 'giveway.sqlite3'}"
+    env = {"GIVEWAY_PORT": str(port), "GIVEWAY_DATABASE_URL": database,
+           "GIVEWAY_DATA_DIR": str(tmp_path), "GIVEWAY_EMBEDDED_WORKER": "false"}  # fmt: skip
+    process = serve_process(env, tmp_path / "serve.log")
+    try:
+        engine = make_engine(database)
+        with make_session_factory(engine)() as session:
+            create_user(session, email="ada@example.org", password=PASSWORD, role="admin")
+        engine.dispose()
+        wrong = {"email": "ada@example.org", "password": "wrong password 1"}
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as http:
+            codes = [
+                http.post(
+                    "/api/auth/login", json=wrong, headers={"X-Forwarded-For": f"198.51.100.{i}"}
+                ).status_code
+                for i in range(7)
+            ]
+    finally:
+        stop(process)
+    assert codes == [401] * 5 + [429] * 2

@@ -106,7 +106,7 @@ def bot_token(factory: Any, overrides: dict[str, Any]) -> str:
             session, name="restart", scenarios=["a"], practice=False, crowd_overrides=overrides
         )
         [(_, token)] = study.create_participants(
-            session, study_id=created.id, n=1, external_labels=["bot-restart"]
+            session, study_id=created.id, n=1, external_labels=["bot-restart"], is_bot=True
         )
     return str(token)
 

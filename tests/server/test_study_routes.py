@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 import study
 from study.export_formats import FORMATS, stream_export
+from study.tokens import user_for_api_token
 from tests.server.job_helpers import api_token
 from tests.study.recorded import record_bot_study
 
@@ -21,8 +22,15 @@ def reader(sessions: sessionmaker[Session]) -> dict[str, str]:
 
 
 @pytest.fixture
-def recorded(sessions: sessionmaker[Session]) -> int:
-    return record_bot_study(sessions, scenarios=("a",), participants=2)
+def recorded(sessions: sessionmaker[Session], reader: dict[str, str]) -> int:
+    """A recorded study owned by ``reader`` (experimenters see only their own studies)."""
+    study_id = record_bot_study(sessions, scenarios=("a",), participants=2)
+    with sessions() as session:
+        owner = user_for_api_token(session, token=reader["Authorization"].split()[1])
+        assert owner is not None
+        study.get_study(session, study_id=study_id).owner_id = owner.id
+        session.commit()
+    return study_id
 
 
 def test_create_edit_links_and_close_a_study(client: TestClient, reader: dict[str, str]) -> None:
@@ -57,8 +65,8 @@ def test_create_edit_links_and_close_a_study(client: TestClient, reader: dict[st
     assert refused.status_code == 409
 
 
-def test_an_open_link_makes_a_participant_per_visit_and_resumes_labels(
-    client: TestClient, reader: dict[str, str]
+def test_an_open_link_makes_a_participant_per_visit_and_keeps_labels_to_their_browser(
+    client: TestClient, reader: dict[str, str], sessions: sessionmaker[Session]
 ) -> None:
     study_id = client.post(
         "/api/studies", json={"name": "open", "scenarios": ["a"]}, headers=reader
@@ -75,18 +83,23 @@ def test_an_open_link_makes_a_participant_per_visit_and_resumes_labels(
         return str(response.headers["location"])
 
     first = visit("PANEL-1")
-    again = visit("PANEL-1")  # another browser, same panel id: the same participant
-    assert first != again  # (with a new link token: only hashes are kept)
-    reload = visit("PANEL-1", fresh=False)  # the same browser keeps its token
-    assert reload == again
+    cookies = dict(client.cookies)
+    client.cookies.clear()  # another browser, same panel id: refused, nobody's link changes
+    assert client.get(path + "?label=PANEL-1").status_code == 409
+    client.cookies.update(cookies)
+    assert visit("PANEL-1", fresh=False) == first  # the first browser resumes, same token
     visit(None)
     visit(None)
     rows = client.get(f"/api/studies/{study_id}/monitor", headers=reader).json()["participants"]
     assert sorted(r["label"] or "" for r in rows) == ["", "", "PANEL-1"]
-    assert client.get(path + "?label=bot-sneaky").status_code == 422  # bots are made by CLI only
+    sneaky = visit("bot-sneaky")  # a label is only text: never a bot
+    with sessions() as session:
+        made = study.participant_for_token(session, token=sneaky.rsplit("/", 1)[1])
+        assert made is not None and not made.is_bot
     client.post(f"/api/studies/{study_id}/close", headers=reader)
     assert client.get(path + "?label=PANEL-2").status_code == 409
-    assert visit("PANEL-1").startswith("/p/")  # a returning visitor still resumes
+    client.cookies.update(cookies)
+    assert visit("PANEL-1", fresh=False) == first  # a returning visitor still resumes
     client.delete(f"/api/studies/{study_id}/open-link", headers=reader)
     assert client.get(path).status_code == 404
 

@@ -30,7 +30,7 @@ def record_bot_study(
         )
         labels = [f"bot-{operator}-{i}" for i in range(participants)]
         people = create_participants(
-            session, study_id=created.id, n=participants, external_labels=labels
+            session, study_id=created.id, n=participants, external_labels=labels, is_bot=True
         )
         ids = [person.id for person, _ in people]
     for index, participant_id in enumerate(ids):

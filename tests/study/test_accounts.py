@@ -25,9 +25,6 @@ from study.accounts import (
     LoginThrottled,
     Permission,
     authenticate,
-    can_read_run,
-    can_read_study,
-    can_read_study_data,
     change_password,
     check_login_allowed,
     clear_login_failures,
@@ -42,6 +39,7 @@ from study.accounts import (
 )
 from study.db import downgrade, make_engine, make_session_factory, upgrade
 from study.models import ApiToken, User, WebSession
+from study.ownership import can_access_study
 from study.tokens import (
     check_csrf,
     create_api_token,
@@ -268,13 +266,15 @@ def test_roles_and_access(session: Session) -> None:
     for actor in (None, p1):
         assert not any(has_permission(actor, permission) for permission in Permission)
 
-    assert can_read_study(p1, one.id) and not can_read_study(p1, two.id)
-    assert not can_read_study_data(p1, one.id)
-    assert can_read_run(p1, run1) and not can_read_run(p1, run2)
-    assert can_read_study(experimenter, two.id) and can_read_study_data(experimenter, two.id)
-    assert can_read_run(admin, run2) and not can_read_run(None, run1)
+    # Which studies a user may work on is study.ownership's (tests/study/test_ownership.py).
+    one.owner_id = experimenter.id
+    session.commit()
+    assert can_access_study(session, user=experimenter, study=one)
+    assert not can_access_study(session, user=experimenter, study=two)
+    assert can_access_study(session, user=admin, study=two)
+    assert run1.study_id == one.id and run2.study_id == two.id
     disable_user(session, user_id=experimenter.id)
-    assert not can_read_study_data(experimenter, one.id)
+    assert not can_access_study(session, user=experimenter, study=one)
     assert not has_permission(experimenter, Permission.READ_DATA)
 
 
