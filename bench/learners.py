@@ -1,24 +1,30 @@
 """Benchmarks of the learners, ratios measured against baselines in the same run.
 
-    python bench/learners.py [--quick] [--rows 300] [--population 500] [--generations 150]
+    python bench/learners.py [--quick] [--sizes 300,1000,3000,10000] [--jobs 2]
 
 (a) Vectorised genome evaluation (``learners.neat_network.evaluate_population``) against
     neat-python's ``FeedForwardNetwork.create`` + per-row ``activate``, on a population of
     500 x 300 rows x 13 features, for three kinds of population; prints both times, the
     ratio and the largest output difference.
-(b) The paper's full configuration on a 300-row synthetic decisions table: random forests
-    of 10, 15, ..., 40 trees chosen by OOB error, the 12 x 11 SVM grid with stratified
-    10-fold CV per cell, the 10-fold CV confusion matrices of both, and NEAT 500 x 150 for
-    one regime, with NEAT's time split into evaluation, reproduction and speciation.
-    The RF/SVM rows need ``learners.pipelines``; without it they print "skipped".
+(b) A scaling table of the paper's configuration on synthetic decisions of 300, 1,000,
+    3,000 and 10,000 rows (``--sizes``): random forests of 10, 15, ..., 40 trees chosen by
+    OOB error, the SVM's 12 x 11 grid search (the search ``auto`` picks: the paper's
+    exhaustive 10-fold grid up to 1,000 rows, successive halving above), the 10-fold CV
+    of both chosen models, and NEAT 500 x 150 (simplification); seconds per learner, the
+    growth exponent between sizes, the targets (RF sizes + SVM search + NEAT on 10,000
+    rows in under 5 minutes; SVM time from 1,000 to 4,000 rows at most 4x, ``--svm-pair``).
+(c) NEAT's evaluation of 500 mutated genomes on 10,000 rows: one pass per 100 genomes on
+    one thread (the evaluation as it was) against row blocks on ``--jobs`` threads.
 
-``--quick`` shrinks (a) to 100 genomes and NEAT to 100 x 20 for a smoke run.
+``--quick`` is a smoke run: 300 and 1,200 rows, NEAT 60 x 5, (a) and (c) on 100 genomes.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import math
+import os
 import random
 import sys
 import time
@@ -40,7 +46,7 @@ from learners.neat_config import config_text, load_config  # noqa: E402
 from learners.neat_network import evaluate_population  # noqa: E402
 from learners.neat_species import VectorisedSpeciesSet  # noqa: E402
 
-FULL_CONFIGURATION_TARGET_S = 120.0
+FULL_CONFIGURATION_TARGET_S = 300.0  # issue 16: 10,000 rows in under 5 minutes
 N_FEATURES = 13
 
 
@@ -179,118 +185,234 @@ def _decisions(n_rows: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return frame.to_numpy(), y
 
 
-def _rf_svm(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int) -> dict[str, float] | None:
-    try:
-        from learners.evaluation import stratified_cv
-        from learners.pipelines import make_rf_pipeline, make_svm_pipeline
-    except ImportError:
-        return None
+def _rf(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int) -> dict[str, Any]:
+    from learners.evaluation import stratified_cv
+    from learners.pipelines import make_rf_pipeline
+
     rf, rf_s = _timed(lambda: make_rf_pipeline(seed=seed, n_jobs=n_jobs).fit(X, y))
     best_size = rf["classify"].best_n_estimators_
-    rf_cv, rf_cv_s = _timed(
-        lambda: stratified_cv(make_rf_pipeline(sizes=(best_size,), seed=seed), X, y, seed=seed)
+    fixed = make_rf_pipeline(sizes=(best_size,), seed=seed, n_jobs=1)
+    cv, cv_s = _timed(lambda: stratified_cv(fixed, X, y, seed=seed, n_jobs=n_jobs))
+    return {"rf_s": rf_s, "rf_cv_s": cv_s, "rf_cv_accuracy": cv.accuracy, "rf_trees": best_size}
+
+
+def _svm(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int, search: str) -> dict[str, Any]:
+    from learners.evaluation import stratified_cv
+    from learners.pipelines import make_svm_pipeline
+
+    svm, svm_s = _timed(
+        lambda: make_svm_pipeline(seed=seed, n_jobs=n_jobs, search=search).fit(X, y)
     )
-    svm, svm_s = _timed(lambda: make_svm_pipeline(seed=seed, n_jobs=n_jobs).fit(X, y))
     grid = svm["classify"]
-    fixed = make_svm_pipeline(C_grid=(grid.best_C_,), gamma_grid=(grid.best_gamma_,), seed=seed)
-    svm_cv, svm_cv_s = _timed(lambda: stratified_cv(fixed, X, y, seed=seed))
+    fixed = make_svm_pipeline(
+        C_grid=(grid.best_C_,), gamma_grid=(grid.best_gamma_,), seed=seed, n_jobs=1
+    )
+    cv, cv_s = _timed(lambda: stratified_cv(fixed, X, y, seed=seed, n_jobs=n_jobs))
+    best = grid.search_["best"]
     return {
-        "rf_selection_s": rf_s,
-        "rf_cv_s": rf_cv_s,
-        "svm_grid_s": svm_s,
-        "svm_cv_s": svm_cv_s,
-        "rf_cv_accuracy": rf_cv.accuracy,
-        "svm_cv_accuracy": svm_cv.accuracy,
+        "svm_s": svm_s,
+        "svm_cv_s": cv_s,
+        "svm_cv_accuracy": cv.accuracy,
+        "search": grid.search_["kind"],
+        "cell": f"2^{best['log2_C']:g}, 2^{best['log2_gamma']:g} ({best['cv_accuracy']:.3f})",
+        "full_fits": grid.search_["full_fits"],
+        "capped": int(grid.capped_.sum()),
     }
 
 
-def full_configuration(
-    n_rows: int = 300,
-    *,
-    seed: int = 0,
-    population: int = 500,
-    generations: int = 150,
-    regime: str = "simplification",
-    n_jobs: int = 2,
+def _neat(
+    X: np.ndarray, y: np.ndarray, seed: int, population: int, generations: int, n_jobs: int
 ) -> dict[str, Any]:
-    """Seconds for each stage of the paper's configuration on synthetic decisions."""
-    X, y = _decisions(n_rows, seed)
-    timings: dict[str, Any] = {"rf_svm": _rf_svm(X, y, seed, n_jobs)}
     model = NEATClassifier(
-        regime=regime,  # type: ignore[arg-type]
+        regime="simplification",
         population_size=population,
         generations=generations,
         seed=seed,
+        n_jobs=n_jobs,
     )
     with _neat_phase_timer() as phases:
-        cpu_start = time.process_time()
         _, neat_s = _timed(lambda: model.fit(X, y))
-        neat_cpu_s = time.process_time() - cpu_start
-    timings.update(
-        neat_s=neat_s,
-        neat_cpu_s=neat_cpu_s,
-        neat_phases=dict(phases),
-        neat_training_accuracy=float(np.mean(model.predict(X) == y)),
-        neat_species=model.history_[-1]["n_species"],
-        neat_genome_size=model.history_[-1]["mean_genome_size"],
-        neat_label=f"NEAT {regime} {population} x {generations}",
+    return {
+        "neat_s": neat_s,
+        "neat_phases": dict(phases),
+        "neat_accuracy": float(np.mean(model.predict(X) == y)),
+    }
+
+
+def scaling_row(
+    n_rows: int,
+    *,
+    seed: int,
+    population: int,
+    generations: int,
+    n_jobs: int,
+    search: str,
+    learners: tuple[str, ...] = ("rf", "svm", "neat"),
+) -> dict[str, Any]:
+    """Seconds of each learner of the paper's configuration on ``n_rows`` synthetic rows."""
+    X, y = _decisions(n_rows, seed)
+    row: dict[str, Any] = {"rows": n_rows}
+    if "rf" in learners:
+        row |= _rf(X, y, seed, n_jobs)
+    if "svm" in learners:
+        row |= _svm(X, y, seed, n_jobs, search)
+    if "neat" in learners:
+        row |= _neat(X, y, seed, population, generations, n_jobs)
+    if {"rf", "svm", "neat"} <= set(learners):
+        row["total_s"] = row["rf_s"] + row["svm_s"] + row["neat_s"]
+        row["total_cv_s"] = row["total_s"] + row["rf_cv_s"] + row["svm_cv_s"]
+    print(f"  … {n_rows} rows done", flush=True)
+    return row
+
+
+def _exponent(a: dict[str, Any], b: dict[str, Any], key: str) -> str:
+    if key not in a or key not in b:
+        return ""
+    return f"n^{math.log(b[key] / a[key]) / math.log(b['rows'] / a['rows']):.2f}"
+
+
+def print_scaling(
+    rows: list[dict[str, Any]], svm_pair: tuple[dict[str, Any], dict[str, Any]], label: str
+) -> None:
+    print(f"(b) scaling: the paper's configuration on synthetic decisions (wall seconds; {label})")
+    head = (
+        f"  {'rows':>6} {'RF sizes':>9} {'RF CV':>7} {'SVM search':>11} {'SVM CV':>7} "
+        f"{'NEAT':>7} {'total':>7} {'+CVs':>7}  search · cell (CV acc) · full fits · capped"
     )
-    return timings
-
-
-def print_full_configuration(t: dict[str, Any], n_rows: int) -> None:
-    print(f"(b) the paper's full configuration on {n_rows} rows (wall seconds)")
-    total = t["neat_s"]
-    rf_svm = t["rf_svm"]
-    if rf_svm is None:
-        print("  RF + SVM        skipped: learners.pipelines not available")
-    else:
-        for key in ("rf_selection_s", "rf_cv_s", "svm_grid_s", "svm_cv_s"):
-            print(f"  {key[:-2]:<15} {rf_svm[key]:8.2f} s")
-            total += rf_svm[key]
-    phases = ", ".join(f"{k} {v:.1f} s" for k, v in t["neat_phases"].items())
-    detail = f"{t['neat_label']}: {phases}; CPU {t['neat_cpu_s']:.1f} s"
-    print(f"  {'neat':<15} {t['neat_s']:8.2f} s   {detail}")
-    ratio = total / FULL_CONFIGURATION_TARGET_S
-    print(f"  {'total':<15} {total:8.2f} s   = {ratio:.2f} x the 120 s target")
-    accuracies = f"NEAT training {t['neat_training_accuracy']:.3f}"
-    if rf_svm is not None:
-        accuracies = (
-            f"RF CV {rf_svm['rf_cv_accuracy']:.3f} · SVM CV {rf_svm['svm_cv_accuracy']:.3f} · "
-            + accuracies
+    print(head)
+    for r in rows:
+        print(
+            f"  {r['rows']:>6} {r['rf_s']:8.1f}s {r['rf_cv_s']:6.1f}s {r['svm_s']:10.1f}s "
+            f"{r['svm_cv_s']:6.1f}s {r['neat_s']:6.1f}s {r['total_s']:6.1f}s "
+            f"{r['total_cv_s']:6.1f}s  {r['search']} · {r['cell']} · {r['full_fits']} · "
+            f"{r['capped']}"
         )
-    print(f"  accuracy: {accuracies}")
+    print("  growth exponent between sizes (time ∝ rows^k)")
+    for a, b in zip(rows, rows[1:], strict=False):
+        cells = [
+            f"{name} {_exponent(a, b, key)}"
+            for name, key in (
+                ("RF", "rf_s"),
+                ("SVM", "svm_s"),
+                ("NEAT", "neat_s"),
+                ("total", "total_s"),
+            )
+        ]
+        print(f"  {a['rows']:>6} → {b['rows']:<6} " + " · ".join(cells))
+    last = rows[-1]
     print(
-        f"  NEAT at the end: {t['neat_species']} species, "
-        f"mean genome size {t['neat_genome_size']:.1f}"
+        f"  target: RF sizes + SVM search + NEAT on {last['rows']} rows < "
+        f"{FULL_CONFIGURATION_TARGET_S:.0f} s: {last['total_s']:.1f} s = "
+        f"{last['total_s'] / FULL_CONFIGURATION_TARGET_S:.2f} × the target "
+        f"({last['total_cv_s']:.1f} s with both 10-fold CVs)"
+    )
+    small, large = svm_pair
+    ratio = large["svm_s"] / small["svm_s"]
+    print(
+        f"  target: SVM {small['rows']} → {large['rows']} rows at most "
+        f"{large['rows'] / small['rows']:.0f}×: {small['svm_s']:.1f} s ({small['search']}) → "
+        f"{large['svm_s']:.1f} s ({large['search']}) = {ratio:.2f}×"
+    )
+    for r in rows:
+        phases = ", ".join(f"{k} {v:.1f} s" for k, v in r["neat_phases"].items())
+        print(f"  NEAT on {r['rows']} rows: {phases}; training accuracy {r['neat_accuracy']:.3f}")
+
+
+# --- (c) NEAT evaluation on many rows, against the unblocked single-thread pass ---------
+
+
+def blocked_evaluation(population: int, n_rows: int, n_jobs: int, seed: int = 0) -> dict[str, Any]:
+    """Seconds for one population's outputs: one thread without row blocks vs the default."""
+    import learners.neat_network as network
+
+    X = np.random.default_rng(seed).random((n_rows, N_FEATURES))
+    genomes, config = _population("mutated", population, seed)
+    blocks_above = network.BLOCKS_ABOVE
+    with threadpool_limits(limits=1, user_api="blas"):
+        try:
+            network.BLOCKS_ABOVE = 10**12
+            base, base_s = min(
+                (
+                    _timed(lambda: evaluate_population(genomes, config.genome_config, X))
+                    for _ in range(3)
+                ),
+                key=lambda pair: pair[1],
+            )
+        finally:
+            network.BLOCKS_ABOVE = blocks_above
+        got, new_s = min(
+            (
+                _timed(lambda: evaluate_population(genomes, config.genome_config, X, n_jobs=n_jobs))
+                for _ in range(3)
+            ),
+            key=lambda pair: pair[1],
+        )
+    return {
+        "base_s": base_s,
+        "new_s": new_s,
+        "equal": bool(np.array_equal(base, got)),
+        "rows": n_rows,
+        "population": population,
+        "n_jobs": n_jobs,
+    }
+
+
+def print_blocked(r: dict[str, Any]) -> None:
+    print(
+        f"(c) NEAT evaluation, {r['population']} mutated genomes × {r['rows']} rows (wall, best "
+        f"of 3): one pass per 100 genomes on one thread {r['base_s'] * 1000:.0f} ms; in blocks "
+        f"of {256} rows on {r['n_jobs']} threads {r['new_s'] * 1000:.0f} ms = "
+        f"{r['base_s'] / r['new_s']:.2f}× faster; outputs identical: {r['equal']}"
     )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a smoke run: smaller (a) and NEAT")
-    parser.add_argument("--rows", type=int, default=300)
+    parser.add_argument(
+        "--quick", action="store_true", help="a smoke run: small sizes, NEAT 60 x 5"
+    )
+    parser.add_argument("--sizes", default="300,1000,3000,10000", help="rows of the table")
+    parser.add_argument("--svm-pair", default="1000,4000", help="the SVM growth target's sizes")
     parser.add_argument("--population", type=int, default=None)
     parser.add_argument("--generations", type=int, default=None)
-    parser.add_argument("--regime", default="simplification")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--search", default="auto", choices=("auto", "exhaustive", "halving"))
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--skip-evaluation", action="store_true", help="leave out (a) and (c)")
     args = parser.parse_args()
-    population = args.population or (100 if args.quick else 500)
-    generations = args.generations or (20 if args.quick else 150)
-
-    results = vectorised_evaluation(population, args.rows, args.seed)
-    print_vectorised(results, population, args.rows)
-    print()
-    timings = full_configuration(
-        args.rows,
-        seed=args.seed,
-        population=population,
-        generations=generations,
-        regime=args.regime,
-        n_jobs=args.jobs,
+    population = args.population or (60 if args.quick else 500)
+    generations = args.generations or (5 if args.quick else 150)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    pair = [int(s) for s in args.svm_pair.split(",")]
+    if args.quick:
+        sizes, pair = [300, 1200], [300, 1200]
+    print(
+        f"load average before: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} "
+        f"{os.getloadavg()[2]:.2f} on {os.cpu_count()} cores; --jobs {args.jobs}"
     )
-    print_full_configuration(timings, args.rows)
+    if not args.skip_evaluation:
+        results = vectorised_evaluation(100 if args.quick else 500, 300, args.seed)
+        print_vectorised(results, 100 if args.quick else 500, 300)
+        print()
+    common = {
+        "seed": args.seed,
+        "population": population,
+        "generations": generations,
+        "n_jobs": args.jobs,
+        "search": args.search,
+    }
+    rows = [scaling_row(n, **common) for n in sizes]
+    by_rows = {r["rows"]: r for r in rows}
+    svm_rows = [by_rows.get(n) or scaling_row(n, **common, learners=("svm",)) for n in pair]
+    label = f"NEAT simplification {population} × {generations}, --jobs {args.jobs}"
+    print_scaling(rows, (svm_rows[0], svm_rows[1]), label)
+    if not args.skip_evaluation:
+        print()
+        print_blocked(blocked_evaluation(100 if args.quick else 500, 10_000, args.jobs, args.seed))
+    print(
+        f"load average after: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} "
+        f"{os.getloadavg()[2]:.2f}"
+    )
 
 
 if __name__ == "__main__":

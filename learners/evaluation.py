@@ -88,7 +88,12 @@ def _out_of_fold(
     folds: list[tuple[NDArray[np.intp], NDArray[np.intp]]],
     n_jobs: int | None,
 ) -> tuple[NDArray[Any], tuple[float, ...]]:
-    fold_predictions = Parallel(n_jobs=n_jobs)(
+    # Threads: libsvm and the forests' tree building release the GIL, and threads start
+    # at once where worker processes take seconds (joblib's Dask backend, when active,
+    # sends the folds to the cluster instead).  An estimator drawing from a global
+    # generator (NEAT: ``random``) asks for processes with ``fold_workers = "processes"``.
+    prefer = getattr(estimator, "fold_workers", "threads")
+    fold_predictions = Parallel(n_jobs=n_jobs, prefer=prefer)(
         delayed(_fit_predict)(estimator, X, y, train, test) for train, test in folds
     )
     predictions = np.empty(len(y), dtype=y.dtype)

@@ -94,6 +94,7 @@ class NEATClassifier(ClassifierMixin, BaseEstimator):
         champion fitness), e.g. to report "generation 37/150 · best 0.78".
     should_stop : polled after each generation; returning True ends the fit there with the
         champion so far (``cancelled_`` is then True).
+    n_jobs : threads evaluating the population (default 1); the result is the same for any.
 
     Attributes
     ----------
@@ -107,6 +108,9 @@ class NEATClassifier(ClassifierMixin, BaseEstimator):
     scaler_ : the fitted ``MinMaxScaler``.
     """
 
+    # neat-python draws from the global ``random``: parallel CV folds need processes.
+    fold_workers = "processes"
+
     def __init__(
         self,
         regime: Regime = "simplification",
@@ -118,6 +122,7 @@ class NEATClassifier(ClassifierMixin, BaseEstimator):
         compatibility_threshold: float = 0.2,
         progress: Progress | None = None,
         should_stop: ShouldStop | None = None,
+        n_jobs: int | None = None,
     ) -> None:
         self.regime = regime
         self.population_size = population_size
@@ -128,6 +133,7 @@ class NEATClassifier(ClassifierMixin, BaseEstimator):
         self.compatibility_threshold = compatibility_threshold
         self.progress = progress
         self.should_stop = should_stop
+        self.n_jobs = n_jobs
 
     def __sklearn_tags__(self) -> Any:
         tags = super().__sklearn_tags__()
@@ -194,7 +200,9 @@ class NEATClassifier(ClassifierMixin, BaseEstimator):
         positive = target > 0.5
 
         def evaluate(genomes: list[tuple[int, Any]], config: Any) -> None:
-            outputs = evaluate_population((g for _, g in genomes), config.genome_config, features)
+            outputs = evaluate_population(
+                (g for _, g in genomes), config.genome_config, features, n_jobs=self.n_jobs or 1
+            )
             if self.fitness == "accuracy":
                 scores = ((outputs > 0.5) == positive).mean(axis=1)
             else:

@@ -12,6 +12,7 @@ They equal its ``activate`` to ~1e-14 (the sums are merely added in another orde
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
@@ -194,6 +195,8 @@ def compile_genome(genome: Any, genome_config: Any) -> LayeredNetwork:
 
 
 GENOMES_PER_PASS = 100  # ~1.5x faster than one pass over 500 genomes (cache)
+BLOCKS_ABOVE = 2048  # rows; on more, each pass runs on blocks of ROWS_PER_BLOCK rows (cache)
+ROWS_PER_BLOCK = 256
 
 
 @dataclass
@@ -206,12 +209,13 @@ class _PopulationGraph:
     outputs: list[int]  # node of each genome's first output
     input_edges: tuple[list[int], list[int], list[float]]  # (input column, node, weight)
     node_edges: tuple[list[int], list[int], list[float]]  # (node, node, weight)
+    n_inputs: int
 
 
 def _population_graph(genomes: list[Any], genome_config: Any) -> _PopulationGraph:
     inputs = {key: i for i, key in enumerate(genome_config.input_keys)}
     output = genome_config.output_keys[0]
-    graph = _PopulationGraph([], [], [], [], ([], [], []), ([], [], []))
+    graph = _PopulationGraph([], [], [], [], ([], [], []), ([], [], []), len(inputs))
     in_src, in_dst, in_w = graph.input_edges
     node_src, node_dst, node_w = graph.node_edges
     for genome in genomes:
@@ -251,28 +255,99 @@ def _levels(n_nodes: int, sources: NDArray[np.intp], targets: NDArray[np.intp]) 
     raise ValueError("a genome has a cycle")
 
 
-def evaluate_population(genomes: Iterable[Any], genome_config: Any, X: FloatArray) -> FloatArray:
+def evaluate_population(
+    genomes: Iterable[Any], genome_config: Any, X: FloatArray, *, n_jobs: int = 1
+) -> FloatArray:
     """First output of every genome on every row: an array (n_genomes, rows).
 
     The whole population is evaluated as one graph: every node reading the inputs gets
     its input sum from one matrix product ``X @ W`` over all genomes at once; then, depth
     by depth, the sums over links from hidden nodes are added and the nodes activated.
     Nodes the outputs do not need are computed too, which cannot change an output.
-    Genomes go in passes of ``GENOMES_PER_PASS`` so the value matrix stays in cache.  The
-    products are small: run it with BLAS limited to one thread
-    (``threadpoolctl.threadpool_limits(1, "blas")``, as ``NEATClassifier.fit`` does).
+    Genomes go in passes of ``GENOMES_PER_PASS`` so the value matrix stays in cache; on
+    more than ``BLOCKS_ABOVE`` rows each pass's plan (its numbered graph) is built once
+    and run on blocks of rows, for the same reason.  ``n_jobs`` threads run the passes
+    (numpy releases the GIL in the products and the activations); every pass is
+    computed the same way whatever ``n_jobs`` is.  The products are small: run it with
+    BLAS limited to one thread (``threadpoolctl.threadpool_limits(1, "blas")``, as
+    ``NEATClassifier.fit`` does).
     """
     X = np.asarray(X, dtype=np.float64)
     genomes = list(genomes)
     X_t = np.ascontiguousarray(X.T)  # keeps OpenBLAS on its fast path for the small product
-    chunks = [
-        _evaluate_graph(_population_graph(genomes[i : i + GENOMES_PER_PASS], genome_config), X_t)
-        for i in range(0, len(genomes), GENOMES_PER_PASS)
-    ]
-    return np.concatenate(chunks) if chunks else np.empty((0, X.shape[0]))
+    blocks = [X_t]
+    if X.shape[0] > BLOCKS_ABOVE:
+        blocks = [
+            np.ascontiguousarray(X_t[:, i : i + ROWS_PER_BLOCK])
+            for i in range(0, X.shape[0], ROWS_PER_BLOCK)
+        ]
+    starts = range(0, len(genomes), GENOMES_PER_PASS)
+    if not genomes:
+        return np.empty((0, X.shape[0]))
+    out = np.empty((len(genomes), X.shape[0]))
+
+    def one_pass(first: int) -> None:
+        plan = _plan(_population_graph(genomes[first : first + GENOMES_PER_PASS], genome_config))
+        column = 0
+        for block in blocks:
+            width = block.shape[1]
+            out[first : first + plan.n_genomes, column : column + width] = plan.run(block)
+            column += width
+
+    if n_jobs > 1 and len(starts) > 1:
+        with ThreadPoolExecutor(min(n_jobs, len(starts))) as pool:
+            list(pool.map(one_pass, starts))
+    else:
+        for first in starts:
+            one_pass(first)
+    return out
 
 
-def _evaluate_graph(graph: _PopulationGraph, X_t: FloatArray) -> FloatArray:
+@dataclass(frozen=True)
+class _Plan:
+    """A population graph numbered by depth, ready to run on any block of rows."""
+
+    n_genomes: int
+    input_weights: FloatArray  # (n_nodes, n_inputs)
+    bounds: NDArray[np.intp]  # node rows of each depth: bounds[d]..bounds[d + 1]
+    sources: NDArray[np.intp]  # links between nodes, sorted by target
+    targets: NDArray[np.intp]
+    link_weights: FloatArray  # (n_links, 1)
+    link_bounds: NDArray[np.intp]  # links into each depth
+    bias: FloatArray  # (n_nodes, 1)
+    response: FloatArray  # (n_nodes, 1)
+    activation: NDArray[np.str_]
+    outputs: NDArray[np.intp]  # node row of each genome's output
+
+    def run(self, X_t: FloatArray) -> FloatArray:
+        """Every genome's output on the rows of ``X_t`` (n_inputs, rows): (n_genomes, rows)."""
+        # values[node] is one contiguous row; it holds the node's input sum until activated.
+        values = self.input_weights @ X_t
+        sources, targets, link_bounds = self.sources, self.targets, self.link_bounds
+        for depth in range(len(self.bounds) - 1):
+            start, stop = self.bounds[depth], self.bounds[depth + 1]
+            z = values[start:stop]  # a view: activated in place
+            first, last = link_bounds[depth], link_bounds[depth + 1]
+            if last > first:
+                linked = targets[first:last]
+                contributions = values[sources[first:last]] * self.link_weights[first:last]
+                starts = np.flatnonzero(np.r_[True, linked[1:] != linked[:-1]])
+                z[linked[starts] - start] += np.add.reduceat(contributions, starts, axis=0)
+            z *= self.response[start:stop]
+            z += self.bias[start:stop]
+            names = self.activation[start:stop]
+            if (names == "sigmoid").all():
+                _sigmoid_in_place(z)
+                continue
+            for name in np.unique(names):
+                if name not in ACTIVATIONS:
+                    raise NotImplementedError(f"activation {name!r} is not vectorised")
+                rows = np.flatnonzero(names == name)
+                z[rows] = ACTIVATIONS[name](z[rows])
+        return values[self.outputs]
+
+
+def _plan(graph: _PopulationGraph) -> _Plan:
     n_nodes = len(graph.bias)
     sources = np.asarray(graph.node_edges[0], dtype=np.intp)
     targets = np.asarray(graph.node_edges[1], dtype=np.intp)
@@ -285,37 +360,22 @@ def _evaluate_graph(graph: _PopulationGraph, X_t: FloatArray) -> FloatArray:
     bounds = np.searchsorted(level[by_level], np.arange(1, n_levels + 2))
 
     in_src, in_dst, in_w = graph.input_edges
-    weights = np.zeros((n_nodes, X_t.shape[0]))
+    weights = np.zeros((n_nodes, graph.n_inputs))
     weights[position[np.asarray(in_dst, dtype=np.intp)], in_src] = in_w  # pairs are unique
-    # values[node] is one contiguous row; it holds the node's input sum until activated.
-    values = weights @ X_t
 
     sources, targets = position[sources], position[targets]
     order = np.argsort(targets, kind="stable")
     sources, targets = sources[order], targets[order]
-    link_weights = np.asarray(graph.node_edges[2], dtype=np.float64)[order, None]
-    link_bounds = np.searchsorted(targets, bounds)
-    bias = np.asarray(graph.bias, dtype=np.float64)[by_level, None]
-    response = np.asarray(graph.response, dtype=np.float64)[by_level, None]
-    activation = np.asarray(graph.activation)[by_level]
-    for depth in range(n_levels):
-        start, stop = bounds[depth], bounds[depth + 1]
-        z = values[start:stop]  # a view: activated in place
-        first, last = link_bounds[depth], link_bounds[depth + 1]
-        if last > first:
-            linked = targets[first:last]
-            contributions = values[sources[first:last]] * link_weights[first:last]
-            starts = np.flatnonzero(np.r_[True, linked[1:] != linked[:-1]])
-            z[linked[starts] - start] += np.add.reduceat(contributions, starts, axis=0)
-        z *= response[start:stop]
-        z += bias[start:stop]
-        names = activation[start:stop]
-        if (names == "sigmoid").all():
-            _sigmoid_in_place(z)
-            continue
-        for name in np.unique(names):
-            if name not in ACTIVATIONS:
-                raise NotImplementedError(f"activation {name!r} is not vectorised")
-            rows = np.flatnonzero(names == name)
-            z[rows] = ACTIVATIONS[name](z[rows])
-    return values[position[graph.outputs]]
+    return _Plan(
+        n_genomes=len(graph.outputs),
+        input_weights=weights,
+        bounds=bounds,
+        sources=sources,
+        targets=targets,
+        link_weights=np.asarray(graph.node_edges[2], dtype=np.float64)[order, None],
+        link_bounds=np.searchsorted(targets, bounds),
+        bias=np.asarray(graph.bias, dtype=np.float64)[by_level, None],
+        response=np.asarray(graph.response, dtype=np.float64)[by_level, None],
+        activation=np.asarray(graph.activation)[by_level],
+        outputs=position[graph.outputs],
+    )

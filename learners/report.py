@@ -83,10 +83,20 @@ def rf_section(forest: OOBForestClassifier) -> dict[str, Any]:
     }
 
 
-def svm_section(svm: GridSVMClassifier) -> dict[str, Any]:
-    """The grid of CV accuracies (rows C, columns γ) and the chosen cell."""
+def svm_section(svm: GridSVMClassifier, *, search: bool | None = None) -> dict[str, Any]:
+    """The grid of CV accuracies (rows C, columns γ), the chosen cell and the search run.
+
+    ``search``: include ``search`` (which search ran, its rounds, fits and winning cell)
+    and ``cv_rows`` (the rows each cell was last scored on); ``None`` includes them only
+    when the search was not the paper's exhaustive one, so that a report of the paper's
+    protocol reads as it did before the search could change.
+    """
     i = int(np.flatnonzero(svm.C_grid_ == svm.best_C_)[0])
     j = int(np.flatnonzero(svm.gamma_grid_ == svm.best_gamma_)[0])
+    details = getattr(svm, "search_", {"kind": "exhaustive"})
+    if search is None:
+        search = details["kind"] != "exhaustive"
+    extra = {"search": details, "cv_rows": svm.cv_rows_.tolist()} if search else {}
     return {
         "C": svm.C_grid_.tolist(),
         "gamma": svm.gamma_grid_.tolist(),
@@ -101,6 +111,7 @@ def svm_section(svm: GridSVMClassifier) -> dict[str, Any]:
             "log2_gamma": math.log2(svm.best_gamma_),
             "cv_accuracy": float(svm.cv_accuracy_[i, j]),
         },
+        **extra,
     }
 
 

@@ -61,16 +61,49 @@ def worker_identity(pid: int | None = None) -> str:
     return f"{socket.gethostname()}:{os.getpid() if pid is None else pid}"
 
 
+ETA_AFTER_S = 3.0  # no estimate of the time left before the job has run this long
+ETA_AFTER_FRACTION = 0.01  # … or before it has done this share of its work
+
+
+def time_left_s(fraction: float, elapsed_s: float) -> float | None:
+    """Seconds a job still needs if it goes on at its average pace so far (None: too early)."""
+    if not ETA_AFTER_FRACTION <= fraction < 1.0 or elapsed_s < ETA_AFTER_S:
+        return None
+    return elapsed_s * (1.0 - fraction) / fraction
+
+
+def format_duration(seconds: float) -> str:
+    """``45 s``, ``3 min 20 s``, ``2 h 05 min`` (rounded to what a person reads)."""
+    seconds = max(round(seconds), 0)
+    if seconds < 60:
+        return f"{seconds} s"
+    minutes, rest = divmod(seconds, 60)
+    if minutes < 60:
+        return f"{minutes} min {rest:02d} s" if minutes < 10 else f"{minutes} min"
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours} h {minutes:02d} min"
+
+
 @dataclass
 class JobContext:
-    """What a job body may use: its id, sessions, where to write files, progress reports."""
+    """What a job body may use: its id, sessions, where to write files, progress reports.
+
+    Each reported message gets the estimated time left appended (``· about 3 min 20 s
+    left``): the time so far scaled by the work left, as the body's fraction measures it
+    (the train body's fraction grows with the estimated seconds of its stages).
+    """
 
     job_id: int
     sessions: SessionFactory
     artifacts_dir: Path
     progress_interval_s: float = 0.5  # at most one progress write per interval
     history: list[tuple[float, str]] = field(default_factory=list)
+    clock: Callable[[], float] = time.monotonic
     _last_write: float = field(default=-float("inf"), repr=False)
+    _started: float = field(default=0.0, repr=False)
+
+    def __post_init__(self) -> None:
+        self._started = self.clock()
 
     def progress(self, fraction: float, message: str) -> None:
         """Report progress; raises :class:`JobCancelled` if the job should stop now.
@@ -78,8 +111,11 @@ class JobContext:
         The cancel flag is read on every call; the progress itself is written at most once
         per ``progress_interval_s`` (and always when the job is about to stop or finish).
         """
+        now = self.clock()
+        left = time_left_s(fraction, now - self._started)
+        if left is not None:
+            message = f"{message} · about {format_duration(left)} left"
         self.history.append((fraction, message))
-        now = time.monotonic()
         with self.sessions() as session:
             if now - self._last_write >= self.progress_interval_s or fraction >= 1.0:
                 self._last_write = now
@@ -188,8 +224,13 @@ def _model_summary(model: TrainedModel) -> dict[str, Any]:
 
 
 def train_body(context: JobContext, params: TrainParams) -> dict[str, Any]:
-    """Train the learners on the stored decisions; every saved model joins the registry."""
+    """Train the learners on the stored decisions; every saved model joins the registry.
+
+    ``n_jobs`` defaults to ``GIVEWAY_TRAIN_JOBS``, else every core but one (the web app's);
+    with ``GIVEWAY_CLUSTER_URL`` set the grid, forests and folds run on that cluster.
+    """
     from learners.models import META_FILE
+    from learners.parallel import resolve_jobs
     from learners.training import train
 
     context.progress(0.0, "reading the stored decisions")
@@ -210,7 +251,8 @@ def train_body(context: JobContext, params: TrainParams) -> dict[str, Any]:
             population=params.population,
             generations=params.generations,
             seed=params.seed,
-            n_jobs=params.n_jobs,
+            n_jobs=resolve_jobs(params.n_jobs, reserve=1),
+            svm_search=params.svm_search,
             train_scenarios=tuple(params.train_scenarios),
             test_fraction=params.test_fraction,
             cv_folds=params.cv_folds,

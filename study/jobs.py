@@ -96,7 +96,8 @@ class TrainParams(_Params):
     variance: float | None = Field(None, gt=0.0, le=1.0)
     nested: bool = False
     figures: bool = True
-    n_jobs: int | None = Field(None, ge=1, le=64)
+    n_jobs: int | None = Field(None, ge=1, le=64, description="default GIVEWAY_TRAIN_JOBS")
+    svm_search: Literal["auto", "exhaustive", "halving"] = "auto"
     name: str | None = Field(None, max_length=100, description="label of the trained models")
     dataset: DatasetFilter = Field(default_factory=DatasetFilter)
 

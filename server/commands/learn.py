@@ -21,6 +21,12 @@ class Learner(StrEnum):
     all = "all"
 
 
+class SvmSearch(StrEnum):
+    auto = "auto"
+    exhaustive = "exhaustive"
+    halving = "halving"
+
+
 class Regime(StrEnum):
     complexification = "complexification"
     simplification = "simplification"
@@ -60,7 +66,25 @@ def train_command(
     generations: Annotated[int, typer.Option(min=1, help="NEAT generations.")] = 150,
     seed: Annotated[int, typer.Option(help="Seed of the split, folds, forests and NEAT.")] = 0,
     jobs: Annotated[
-        int | None, typer.Option(help="Worker threads for RF and the SVM grid.")
+        int | None,
+        typer.Option(
+            help="Threads for the forests, the SVM grid, the CV folds and NEAT "
+            "(default: GIVEWAY_TRAIN_JOBS, else every core; -1: every core)."
+        ),
+    ] = None,
+    svm_search: Annotated[
+        SvmSearch,
+        typer.Option(
+            help="SVM grid search: the paper's exhaustive grid up to 1,000 rows and "
+            "successive halving above (auto), or either always."
+        ),
+    ] = SvmSearch.auto,
+    cluster: Annotated[
+        str | None,
+        typer.Option(
+            help="dask.distributed scheduler to run the grid, forests and folds on "
+            "(default: GIVEWAY_CLUSTER_URL; '' for none)."
+        ),
     ] = None,
     train_scenarios: Annotated[
         str, typer.Option(help="Comma-separated scenarios to train on; the rest are unseen.")
@@ -95,6 +119,8 @@ def train_command(
                 generations=generations,
                 seed=seed,
                 n_jobs=jobs,
+                cluster_url=cluster,
+                svm_search=svm_search.value,
                 train_scenarios=scenarios,
                 test_fraction=test_fraction,
                 cv_folds=cv_folds,
@@ -102,7 +128,7 @@ def train_command(
                 figures=figures,
                 progress=progress,
             )
-        except (ValueError, FileNotFoundError) as error:
+        except (ValueError, OSError) as error:
             raise _fail(error) from error
     cv = Table(title="cross-validation on the training decisions")
     for column in ("model", "accuracy", "folds", "selection"):

@@ -120,7 +120,7 @@ def test_progress_runs_from_zero_to_one(run: tuple[Path, dict[str, Any]]) -> Non
     fractions = [f for f, _ in report["_progress"]]
     assert fractions[0] == 0.0 and fractions[-1] == pytest.approx(1.0)
     assert all(b >= a - 1e-12 for a, b in zip(fractions, fractions[1:], strict=False))
-    assert any("NEAT simplification: 4/4" in m for _, m in report["_progress"])
+    assert any("NEAT simplification: generation 4/4" in m for _, m in report["_progress"])
 
 
 def test_saved_models_score_per_scenario(run: tuple[Path, dict[str, Any]], data_csv: Path) -> None:
