@@ -96,9 +96,13 @@ def _checked_url(name: str, url: str | None) -> str | None:
     url = url.strip()
     if len(url) > MAX_PANEL_URL_LENGTH:
         raise InvalidStudy(f"{name} has at most {MAX_PANEL_URL_LENGTH} characters")
-    parts = urlsplit(url.replace(CODE_PLACEHOLDER, "CODE").replace(LABEL_PLACEHOLDER, "ID"))
-    if parts.scheme not in ("http", "https") or not parts.netloc:
+    if any(ch.isspace() or ord(ch) < 32 or ord(ch) == 127 for ch in url):
+        raise InvalidStudy(f"{name} must not contain spaces or control characters")
+    try:
+        parts = urlsplit(url.replace(CODE_PLACEHOLDER, "CODE").replace(LABEL_PLACEHOLDER, "ID"))
+        scheme, host = parts.scheme, parts.hostname
+    except ValueError:  # e.g. an unclosed "[" of an IPv6 host
+        scheme, host = "", None
+    if scheme not in ("http", "https") or not host:
         raise InvalidStudy(f"{name} must be an absolute http(s) URL, got {url!r}")
-    if any(ch.isspace() for ch in url):
-        raise InvalidStudy(f"{name} must not contain spaces")
     return url
