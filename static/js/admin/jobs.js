@@ -4,6 +4,30 @@ import { errorText, get, h, meter, num, pill, post, table } from "./api.js";
 
 const POLL_MS = 1000;
 const DONE = new Set(["done", "failed", "cancelled"]);
+// A running job's message ends with the worker's estimate of the time left (study/job_tasks.py).
+const TIME_LEFT = / · (about .+ left)$/;
+
+export function duration(seconds) {
+  const s = Math.max(0, Math.round(seconds));
+  if (s < 60) return `${s} s`;
+  const minutes = Math.floor(s / 60);
+  if (minutes < 10) return `${minutes} min ${String(s % 60).padStart(2, "0")} s`;
+  if (minutes < 60) return `${minutes} min`;
+  return `${Math.floor(minutes / 60)} h ${String(minutes % 60).padStart(2, "0")} min`;
+}
+
+// What a job's row says about time: how long it has run (or ran), and the estimate left.
+export function jobTiming(job, now = Date.now()) {
+  const match = DONE.has(job.status) ? null : TIME_LEFT.exec(job.message || "");
+  const message = match ? job.message.slice(0, match.index) : job.message || "";
+  let elapsed = "";
+  if (job.started_at) {
+    const end = job.finished_at ? Date.parse(job.finished_at) : now;
+    const took = duration((end - Date.parse(job.started_at)) / 1000);
+    elapsed = job.finished_at ? `took ${took}` : `running ${took}`;
+  }
+  return { message, elapsed, left: match ? match[1] : "" };
+}
 
 function field(label, input) {
   return h("label", {}, label, input);
@@ -82,10 +106,12 @@ function jobForm(models, studies, onStarted) {
 
 function jobRow(job, reload) {
   const cancel = DONE.has(job.status) ? "" : h("button", { class: "small danger", onclick: async () => { await post(`/api/jobs/${job.id}/cancel`); reload(); } }, "cancel");
+  const timing = jobTiming(job);
   return h("tr", { "data-job": String(job.id), "data-status": job.status },
     h("td", {}, h("a", { href: `#/jobs/${job.id}` }, String(job.id))), h("td", {}, job.kind), h("td", {}, pill(job.status)),
     h("td", {}, meter(job.progress), " ", h("span", { class: "progress-value" }, `${Math.round(100 * job.progress)} %`)),
-    h("td", { class: "job-message" }, job.error || job.message || ""), h("td", {}, new Date(job.created_at).toLocaleString()), h("td", {}, cancel));
+    h("td", { class: "job-time" }, timing.elapsed, timing.left ? h("div", { class: "job-left muted" }, timing.left) : null),
+    h("td", { class: "job-message" }, job.error || timing.message), h("td", {}, new Date(job.created_at).toLocaleString()), h("td", {}, cancel));
 }
 
 export async function jobsView(view) {
@@ -101,7 +127,7 @@ export async function jobsView(view) {
   };
   view.replaceChildren(h("h2", {}, "Jobs"),
     jobForm(models, studies, () => refresh()),
-    h("table", {}, h("thead", {}, h("tr", {}, ["id", "kind", "status", "progress", "message", "created", ""].map((t) => h("th", {}, t)))), body));
+    h("table", {}, h("thead", {}, h("tr", {}, ["id", "kind", "status", "progress", "time", "message", "created", ""].map((t) => h("th", {}, t)))), body));
   await refresh();
   return () => {
     stopped = true;
@@ -167,11 +193,14 @@ export async function jobView(view, jobId) {
   const render = async () => {
     const job = await get(`/api/jobs/${jobId}`);
     const result = job.result || {};
+    const timing = jobTiming(job);
     const parts = [
       h("div", { class: "row" }, h("h2", {}, `Job ${job.id} · ${job.kind}`), pill(job.status), meter(job.progress),
         h("span", { id: "job-progress" }, `${Math.round(100 * job.progress)} %`),
+        h("span", { id: "job-elapsed", class: "muted" }, timing.elapsed),
+        timing.left ? h("span", { id: "job-left" }, timing.left) : null,
         DONE.has(job.status) ? null : h("button", { class: "small danger", id: "job-cancel", onclick: async () => { await post(`/api/jobs/${job.id}/cancel`); } }, "cancel")),
-      h("p", { id: "job-message" }, job.error || job.message || ""),
+      h("p", { id: "job-message" }, job.error || timing.message),
       h("details", {}, h("summary", {}, "parameters"), h("pre", {}, JSON.stringify(job.params, null, 1))),
     ];
     if (job.status === "done") {
