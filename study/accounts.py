@@ -27,6 +27,7 @@ from sqlalchemy.orm import Session
 
 from study.errors import NotFound, StudyError
 from study.models import ROLES, LoginAttempt, Participant, User, utcnow
+from study.password_strength import weak_password_reason
 from study.tokens import (
     WebSessionTokens,
     affected_rows,
@@ -116,11 +117,14 @@ def _checked_email(email: str) -> str:
     return email
 
 
-def _checked_password(password: str) -> str:
+def _checked_password(password: str, email: str) -> str:
     if not MIN_PASSWORD_LENGTH <= len(password) <= MAX_PASSWORD_LENGTH:
         raise InvalidAccount(
             f"a password needs {MIN_PASSWORD_LENGTH} to {MAX_PASSWORD_LENGTH} characters"
         )
+    weak = weak_password_reason(password, user_inputs=[email, email.split("@")[0]])
+    if weak:
+        raise InvalidAccount(weak)
     return password
 
 
@@ -153,7 +157,7 @@ def create_user(session: Session, *, email: str, password: str, role: str) -> Us
     """Create an active user; :class:`InvalidAccount` or :class:`AccountExists` otherwise."""
     user = User(
         email=_checked_email(email),
-        password_hash=hash_password(_checked_password(password)),
+        password_hash=hash_password(_checked_password(password, email)),
         role=_checked_role(role),
     )
     if user_by_email(session, email=user.email) is not None:
@@ -208,7 +212,7 @@ def authenticate(session: Session, *, email: str, password: str) -> User | None:
 def set_password(session: Session, *, user_id: int, new_password: str) -> User:
     """Give a user a new password (an admin's reset) and log them out everywhere."""
     user = get_user(session, user_id=user_id)
-    user.password_hash = hash_password(_checked_password(new_password))
+    user.password_hash = hash_password(_checked_password(new_password, user.email))
     user.password_changed_at = utcnow()
     end_user_sessions(session, user_id=user.id, commit=False)
     session.commit()

@@ -15,6 +15,7 @@ from sqlalchemy import Row, select, tuple_
 from sqlalchemy.orm import Session
 
 from sim.features import CONTEXT_COLUMNS, FEATURE_NAMES
+from study.cell_text import neutralised
 from study.filters import filter_decisions
 from study.models import Decision, Participant, Run
 
@@ -118,12 +119,13 @@ def write_csv(
     """Write ``rows`` as CSV with a header line; returns the number of rows written.
 
     Floats are written with ``repr`` precision, so they read back bit for bit; missing
-    values (a bot's reaction time) are empty cells.
+    values (a bot's reaction time) are empty cells; text that a spreadsheet would run as a
+    formula gets a ``'`` in front (``study.cell_text``).
     """
     writer = csv.DictWriter(file, fieldnames=list(columns), extrasaction="ignore")
     writer.writeheader()
     count = 0
     for row in rows:
-        writer.writerow(row)
+        writer.writerow({k: neutralised(v) if isinstance(v, str) else v for k, v in row.items()})
         count += 1
     return count

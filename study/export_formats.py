@@ -10,7 +10,8 @@ those of the data dictionary (:mod:`study.dictionary`).
 
 Floats are written in the shortest form that reads back to the same double (Arrow's
 formatter: ``1e-7`` where Python's ``repr`` says ``1e-07``); missing values are an empty
-CSV cell, JSON ``null``, a Parquet null and ARFF ``?``.
+CSV cell, JSON ``null``, a Parquet null and ARFF ``?``.  A text value that a spreadsheet
+would run as a formula gets a ``'`` in front in the text formats (``study.cell_text``).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from sqlalchemy.orm import Session
 
+from study.cell_text import neutralised
 from study.dictionary import Column, columns
 from study.export import EXPORT_COLUMNS, decision_columns
 
@@ -193,6 +195,8 @@ def _float_text(array: pa.Array) -> pa.Array:
 def _string_text(array: pa.Array, column: Column, fmt: _TextFormat) -> pa.Array:
     encoded = pc.dictionary_encode(array)  # quote each distinct value once
     distinct = encoded.dictionary.to_pylist()
+    if column.type == "string":  # free text: no spreadsheet formulas (study.cell_text)
+        distinct = [None if value is None else neutralised(value) for value in distinct]
     quoted = pa.array([fmt.quote(column, value) for value in distinct], type=pa.string())
     return pc.take(quoted, encoded.indices)
 

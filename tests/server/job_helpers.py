@@ -29,7 +29,10 @@ def api_token(sessions: sessionmaker[Session], role: str = "admin") -> dict[str,
     """Authorization headers of a new user with ``role``."""
     with sessions() as session:
         user = create_user(
-            session, email=f"{role}-{time.monotonic_ns()}@example.org", password="x" * 16, role=role
+            session,
+            email=f"{role}-{time.monotonic_ns()}@example.org",
+            password="test account pass 16",
+            role=role,
         )
         token = create_api_token(session, user=user, name="tests")
     return {"Authorization": f"Bearer {token}"}

@@ -44,7 +44,7 @@ class Admin:
         self.sessions = client.app.state.session_factory  # type: ignore[attr-defined]
         with self.sessions() as session:
             self.user = create_user(
-                session, email="fuzz@example.org", password="p" * 16, role="admin"
+                session, email="fuzz@example.org", password="fuzzing the schema 16", role="admin"
             )
         self.token = ""
         self.renew()

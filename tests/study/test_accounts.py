@@ -353,3 +353,15 @@ def test_admin_list_users_and_create_token(cli_url: str) -> None:
     engine.dispose()
     missing = runner.invoke(app, ["admin", "create-token", "--email", "who@example.org"])
     assert missing.exit_code == 1 and "no user" in missing.output
+
+
+@pytest.mark.parametrize("weak", ["aaaaaaaaaa", "1111111111", "password123", "qwertyuiop12"])
+def test_common_and_trivially_weak_passwords_are_refused(session: Session, weak: str) -> None:
+    with pytest.raises(accounts.InvalidAccount, match="too easy to guess"):
+        create_user(session, email="weak@example.org", password=weak, role="experimenter")
+    user = create_user(session, email="weak@example.org", password=PASSWORD, role="experimenter")
+    with pytest.raises(accounts.InvalidAccount, match="too easy to guess"):
+        accounts.set_password(session, user_id=user.id, new_password=weak)
+    with pytest.raises(accounts.InvalidAccount, match="too easy to guess"):
+        create_user(session, email="weakling@example.org", password="weakling@example.org",
+                    role="experimenter")  # fmt: skip
