@@ -1,5 +1,6 @@
 import { del, errorText, get, h, pill, post, put, table } from "./api.js";
 import { session } from "./app.js";
+import { sharingCard } from "./sharing.js";
 
 const SCENARIOS = ["a", "b", "c", "d"];
 
@@ -125,9 +126,10 @@ export async function studyView(view, studyId) {
       linkError, links,
       h("div", { class: "row" }, h("button", { class: "small", id: "make-open-link", onclick: makeOpen }, "Make an open link"),
         study.has_open_link ? h("button", { class: "small danger", onclick: async () => { await del(`/api/studies/${studyId}/open-link`); studyView(view, studyId); } }, "Remove the open link") : null,
-        h("span", { class: "muted" }, `One URL for a panel: each visit makes a participant; ?${study.panel_param}=ID resumes that ID.`)),
+        h("span", { class: "muted" }, `One URL for a panel: each visit makes a participant; ?${study.panel_param}=ID stays with the browser that first used it (release an ID in the monitor).`)),
       openLink),
     await conditionCard(study, () => studyView(view, studyId)),
+    await sharingCard(study, () => studyView(view, studyId)),
     h("h3", {}, "Settings"),
     studyForm(study, async (body) => {
       await put(`/api/studies/${studyId}`, body);
