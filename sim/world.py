@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim import dynamics, games_flow
+from sim import dynamics, conflict_cycle
 from sim.config import WorldConfig
 from sim.conflicts import Game, MicroConflict
 from sim.crowd import DWELLING, LEAVING, WALKING, Crowd, new_crowd
@@ -138,11 +138,11 @@ class World:
             raise ValueError(f"move must be 'C' or 'D', got {move!r}")
         if self.pending is None:
             raise ValueError("no game is waiting for a decision")
-        games_flow.apply_decision(self, move)  # type: ignore[arg-type]
+        conflict_cycle.apply_decision(self, move)  # type: ignore[arg-type]
         self.pending = None
 
     def _step(self) -> DecisionRequest | EpisodeEnd | None:
-        event = games_flow.check_games(self)
+        event = conflict_cycle.check_games(self)
         if event is not None:
             return event
         end = self._check_end()
@@ -156,7 +156,7 @@ class World:
         reached = float(np.hypot(*(self.robot_pos - goal))) <= self.config.robot.goal_tolerance
         if reached or self.time >= self.config.time_limit_s:
             if self.conflict is not None:
-                games_flow.close_conflict(self)
+                conflict_cycle.close_conflict(self)
             outcome = "goal" if reached else "timeout"
             self.ended = EpisodeEnd(outcome, self.metrics_for(outcome))
             return self.ended

@@ -14,7 +14,7 @@ import pytest
 from sim import DecisionRequest, EpisodeEnd, World, bot_operator, replay, run_episode
 from sim.config import scenario_config
 from sim.features import FEATURE_NAMES
-from sim.games_flow import scene_of
+from sim.conflict_cycle import scene_of
 from sim.lookahead import pair_dd_social
 
 QUICK = dict(crowd_size=30, time_limit_s=60.0)
