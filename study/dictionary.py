@@ -223,6 +223,20 @@ def dictionary_json() -> dict[str, Any]:
     return {"cost_units": COST_NOTE, "columns": [c.to_json() for c in columns()]}
 
 
+# The exports' defence against spreadsheet formulas (study/cell_text.py).
+TEXT_CELLS_NOTE = (
+    "## Text cells\n\n"
+    "`participant_label` and `operator` are text from outside (a panel ID, a bot's name). "
+    "A spreadsheet runs a cell that begins with `=`, `+`, `-` or `@` as a formula, and a "
+    "leading tab or carriage return can hide one; so in the CSV, JSON Lines and ARFF "
+    "exports such a value is written with a `'` in front (`=HYPERLINK(…)` becomes "
+    "`'=HYPERLINK(…)`, a label `-7` becomes `'-7`). Strip one leading `'` to get the "
+    "stored value back. Parquet, read by programs rather than spreadsheets, keeps the value "
+    "as stored. Labels are at most 200 printable characters (control characters and "
+    "invalid Unicode are refused when a link is made)."
+)
+
+
 def dictionary_markdown() -> str:
     """The dictionary as a Markdown page (what ``docs/data-dictionary.md`` holds)."""
     lines = [
@@ -246,6 +260,7 @@ def dictionary_markdown() -> str:
         kind = c.type + (" {" + ", ".join(c.values) + "}" if c.values else "")
         kind += ", may be empty" if c.nullable else ""
         lines.append(f"| `{c.name}` | {c.kind} | {kind} | {c.unit} | {c.meaning} |")
+    lines += ["", TEXT_CELLS_NOTE]
     return "\n".join(lines) + "\n"
 
 
