@@ -57,6 +57,13 @@ def _timed(work: Callable[[], Any]) -> tuple[Any, float]:
     return result, time.perf_counter() - start
 
 
+def _both_timed(work: Callable[[], Any]) -> tuple[Any, float, float]:
+    """The result, the wall seconds and the CPU seconds (all threads) of ``work()``."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = work()
+    return result, time.perf_counter() - wall, time.process_time() - cpu
+
+
 def _cpu_timed(work: Callable[[], Any]) -> tuple[Any, float]:
     """The result and the CPU seconds of ``work()`` (steadier than wall time on a shared box)."""
     start = time.process_time()
@@ -189,18 +196,24 @@ def _rf(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int) -> dict[str, Any]:
     from learners.evaluation import stratified_cv
     from learners.pipelines import make_rf_pipeline
 
-    rf, rf_s = _timed(lambda: make_rf_pipeline(seed=seed, n_jobs=n_jobs).fit(X, y))
+    rf, rf_s, rf_cpu = _both_timed(lambda: make_rf_pipeline(seed=seed, n_jobs=n_jobs).fit(X, y))
     best_size = rf["classify"].best_n_estimators_
     fixed = make_rf_pipeline(sizes=(best_size,), seed=seed, n_jobs=1)
     cv, cv_s = _timed(lambda: stratified_cv(fixed, X, y, seed=seed, n_jobs=n_jobs))
-    return {"rf_s": rf_s, "rf_cv_s": cv_s, "rf_cv_accuracy": cv.accuracy, "rf_trees": best_size}
+    return {
+        "rf_s": rf_s,
+        "rf_cpu": rf_cpu,
+        "rf_cv_s": cv_s,
+        "rf_cv_accuracy": cv.accuracy,
+        "rf_trees": best_size,
+    }
 
 
 def _svm(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int, search: str) -> dict[str, Any]:
     from learners.evaluation import stratified_cv
     from learners.pipelines import make_svm_pipeline
 
-    svm, svm_s = _timed(
+    svm, svm_s, svm_cpu = _both_timed(
         lambda: make_svm_pipeline(seed=seed, n_jobs=n_jobs, search=search).fit(X, y)
     )
     grid = svm["classify"]
@@ -211,6 +224,7 @@ def _svm(X: np.ndarray, y: np.ndarray, seed: int, n_jobs: int, search: str) -> d
     best = grid.search_["best"]
     return {
         "svm_s": svm_s,
+        "svm_cpu": svm_cpu,
         "svm_cv_s": cv_s,
         "svm_cv_accuracy": cv.accuracy,
         "search": grid.search_["kind"],
@@ -231,9 +245,10 @@ def _neat(
         n_jobs=n_jobs,
     )
     with _neat_phase_timer() as phases:
-        _, neat_s = _timed(lambda: model.fit(X, y))
+        _, neat_s, neat_cpu = _both_timed(lambda: model.fit(X, y))
     return {
         "neat_s": neat_s,
+        "neat_cpu": neat_cpu,
         "neat_phases": dict(phases),
         "neat_accuracy": float(np.mean(model.predict(X) == y)),
     }
@@ -260,6 +275,7 @@ def scaling_row(
         row |= _neat(X, y, seed, population, generations, n_jobs)
     if {"rf", "svm", "neat"} <= set(learners):
         row["total_s"] = row["rf_s"] + row["svm_s"] + row["neat_s"]
+        row["total_cpu"] = row["rf_cpu"] + row["svm_cpu"] + row["neat_cpu"]
         row["total_cv_s"] = row["total_s"] + row["rf_cv_s"] + row["svm_cv_s"]
     print(f"  … {n_rows} rows done", flush=True)
     return row
@@ -287,16 +303,17 @@ def print_scaling(
             f"{r['total_cv_s']:6.1f}s  {r['search']} · {r['cell']} · {r['full_fits']} · "
             f"{r['capped']}"
         )
-    print("  growth exponent between sizes (time ∝ rows^k)")
+    print("  CPU seconds (all threads; ÷ 2 cores ≈ the wall time on an idle machine)")
+    for r in rows:
+        print(
+            f"  {r['rows']:>6} {r['rf_cpu']:8.1f}s {'':>7} {r['svm_cpu']:10.1f}s {'':>7} "
+            f"{r['neat_cpu']:6.1f}s {r['total_cpu']:6.1f}s"
+        )
+    print("  growth exponent between sizes (wall time ∝ rows^k; CPU in brackets)")
     for a, b in zip(rows, rows[1:], strict=False):
         cells = [
-            f"{name} {_exponent(a, b, key)}"
-            for name, key in (
-                ("RF", "rf_s"),
-                ("SVM", "svm_s"),
-                ("NEAT", "neat_s"),
-                ("total", "total_s"),
-            )
+            f"{name} {_exponent(a, b, f'{key}_s')} ({_exponent(a, b, f'{key}_cpu')})"
+            for name, key in (("RF", "rf"), ("SVM", "svm"), ("NEAT", "neat"), ("total", "total"))
         ]
         print(f"  {a['rows']:>6} → {b['rows']:<6} " + " · ".join(cells))
     last = rows[-1]
@@ -311,7 +328,9 @@ def print_scaling(
     print(
         f"  target: SVM {small['rows']} → {large['rows']} rows at most "
         f"{large['rows'] / small['rows']:.0f}×: {small['svm_s']:.1f} s ({small['search']}) → "
-        f"{large['svm_s']:.1f} s ({large['search']}) = {ratio:.2f}×"
+        f"{large['svm_s']:.1f} s ({large['search']}) = {ratio:.2f}× "
+        f"(CPU {small['svm_cpu']:.1f} s → {large['svm_cpu']:.1f} s = "
+        f"{large['svm_cpu'] / small['svm_cpu']:.2f}×)"
     )
     for r in rows:
         phases = ", ".join(f"{k} {v:.1f} s" for k, v in r["neat_phases"].items())
@@ -322,7 +341,9 @@ def print_scaling(
 
 
 def blocked_evaluation(population: int, n_rows: int, n_jobs: int, seed: int = 0) -> dict[str, Any]:
-    """Seconds for one population's outputs: one thread without row blocks vs the default."""
+    """Seconds for one population's outputs: one thread, one pass per 100 genomes (the
+    evaluation before issue 16) against the default on many rows (row blocks, links summed
+    by rank, ``n_jobs`` threads)."""
     import learners.neat_network as network
 
     X = np.random.default_rng(seed).random((n_rows, N_FEATURES))
@@ -361,8 +382,8 @@ def print_blocked(r: dict[str, Any]) -> None:
     print(
         f"(c) NEAT evaluation, {r['population']} mutated genomes × {r['rows']} rows (wall, best "
         f"of 3): one pass per 100 genomes on one thread {r['base_s'] * 1000:.0f} ms; in blocks "
-        f"of {256} rows on {r['n_jobs']} threads {r['new_s'] * 1000:.0f} ms = "
-        f"{r['base_s'] / r['new_s']:.2f}× faster; outputs identical: {r['equal']}"
+        f"of 256 rows, links by rank, on {r['n_jobs']} threads {r['new_s'] * 1000:.0f} ms = "
+        f"{r['base_s'] / r['new_s']:.2f}× faster; largest output difference {r['max_diff']:.1e}"
     )
 
 

@@ -266,17 +266,20 @@ def evaluate_population(
     Nodes the outputs do not need are computed too, which cannot change an output.
     Genomes go in passes of ``GENOMES_PER_PASS`` so the value matrix stays in cache; on
     more than ``BLOCKS_ABOVE`` rows each pass's plan (its numbered graph) is built once
-    and run on blocks of rows, for the same reason.  ``n_jobs`` threads run the passes
-    (numpy releases the GIL in the products and the activations); every pass is
-    computed the same way whatever ``n_jobs`` is.  The products are small: run it with
-    BLAS limited to one thread (``threadpoolctl.threadpool_limits(1, "blas")``, as
-    ``NEATClassifier.fit`` does).
+    and run on blocks of rows, for the same reason, and sums the links between nodes rank
+    by rank (:meth:`_Plan.run`: equal to the single pass up to rounding, ~1e-14); up to
+    ``BLOCKS_ABOVE`` rows (the paper's sizes) it is the single pass, bit for bit.
+    ``n_jobs`` threads run the passes (numpy releases the GIL in the products and the
+    activations); every pass is computed the same way whatever ``n_jobs`` is.  The
+    products are small: run it with BLAS limited to one thread
+    (``threadpoolctl.threadpool_limits(1, "blas")``, as ``NEATClassifier.fit`` does).
     """
     X = np.asarray(X, dtype=np.float64)
     genomes = list(genomes)
     X_t = np.ascontiguousarray(X.T)  # keeps OpenBLAS on its fast path for the small product
     blocks = [X_t]
-    if X.shape[0] > BLOCKS_ABOVE:
+    by_rank = X.shape[0] > BLOCKS_ABOVE
+    if by_rank:
         blocks = [
             np.ascontiguousarray(X_t[:, i : i + ROWS_PER_BLOCK])
             for i in range(0, X.shape[0], ROWS_PER_BLOCK)
@@ -291,7 +294,8 @@ def evaluate_population(
         column = 0
         for block in blocks:
             width = block.shape[1]
-            out[first : first + plan.n_genomes, column : column + width] = plan.run(block)
+            rows = slice(column, column + width)
+            out[first : first + plan.n_genomes, rows] = plan.run(block, by_rank=by_rank)
             column += width
 
     if n_jobs > 1 and len(starts) > 1:
@@ -314,25 +318,28 @@ class _Plan:
     targets: NDArray[np.intp]
     link_weights: FloatArray  # (n_links, 1)
     link_bounds: NDArray[np.intp]  # links into each depth
+    links: tuple[_Links, ...]  # the same links into each depth, grouped by rank
     bias: FloatArray  # (n_nodes, 1)
     response: FloatArray  # (n_nodes, 1)
     activation: NDArray[np.str_]
     outputs: NDArray[np.intp]  # node row of each genome's output
 
-    def run(self, X_t: FloatArray) -> FloatArray:
-        """Every genome's output on the rows of ``X_t`` (n_inputs, rows): (n_genomes, rows)."""
+    def run(self, X_t: FloatArray, *, by_rank: bool = False) -> FloatArray:
+        """Every genome's output on the rows of ``X_t`` (n_inputs, rows): (n_genomes, rows).
+
+        ``by_rank`` sums each node's links from hidden nodes rank by rank (the k-th links
+        of all nodes at once), ~3x faster on many rows than ``np.add.reduceat`` and equal
+        to it up to the order of the additions (~1e-14).
+        """
         # values[node] is one contiguous row; it holds the node's input sum until activated.
         values = self.input_weights @ X_t
-        sources, targets, link_bounds = self.sources, self.targets, self.link_bounds
         for depth in range(len(self.bounds) - 1):
             start, stop = self.bounds[depth], self.bounds[depth + 1]
             z = values[start:stop]  # a view: activated in place
-            first, last = link_bounds[depth], link_bounds[depth + 1]
-            if last > first:
-                linked = targets[first:last]
-                contributions = values[sources[first:last]] * self.link_weights[first:last]
-                starts = np.flatnonzero(np.r_[True, linked[1:] != linked[:-1]])
-                z[linked[starts] - start] += np.add.reduceat(contributions, starts, axis=0)
+            if by_rank:
+                self._add_links_by_rank(values, z, self.links[depth])
+            else:
+                self._add_links(values, z, depth)
             z *= self.response[start:stop]
             z += self.bias[start:stop]
             names = self.activation[start:stop]
@@ -345,6 +352,49 @@ class _Plan:
                 rows = np.flatnonzero(names == name)
                 z[rows] = ACTIVATIONS[name](z[rows])
         return values[self.outputs]
+
+    def _add_links(self, values: FloatArray, z: FloatArray, depth: int) -> None:
+        first, last = self.link_bounds[depth], self.link_bounds[depth + 1]
+        if last > first:
+            linked = self.targets[first:last]
+            contributions = values[self.sources[first:last]] * self.link_weights[first:last]
+            starts = np.flatnonzero(np.r_[True, linked[1:] != linked[:-1]])
+            rows = linked[starts] - self.bounds[depth]
+            z[rows] += np.add.reduceat(contributions, starts, axis=0)
+
+    @staticmethod
+    def _add_links_by_rank(values: FloatArray, z: FloatArray, links: _Links) -> None:
+        if links.ranks:
+            _, sources, weights = links.ranks[0]
+            sums = values[sources] * weights
+            for slots, sources, weights in links.ranks[1:]:
+                sums[slots] += values[sources] * weights
+            z[links.rows] += sums
+
+
+@dataclass(frozen=True)
+class _Links:
+    """The links into one depth's nodes, grouped by their rank among a target's links."""
+
+    rows: NDArray[np.intp]  # the targets (rows within the depth) that have links, ascending
+    # per rank k: (which targets have a k-th link, its source nodes, its weights (n, 1))
+    ranks: tuple[tuple[NDArray[np.intp], NDArray[np.intp], FloatArray], ...]
+
+
+def _depth_links(
+    sources: NDArray[np.intp], targets: NDArray[np.intp], weights: FloatArray, start: int
+) -> _Links:
+    """Links sorted by target (stably) into the nodes of a depth starting at row ``start``."""
+    if targets.size == 0:
+        return _Links(np.empty(0, dtype=np.intp), ())
+    rows, first, counts = np.unique(targets, return_index=True, return_counts=True)
+    group = np.repeat(np.arange(rows.size), counts)
+    rank = np.arange(targets.size) - first[group]
+    ranks = []
+    for k in range(int(counts.max())):
+        mine = np.flatnonzero(rank == k)
+        ranks.append((group[mine], sources[mine], weights[mine]))
+    return _Links((rows - start).astype(np.intp), tuple(ranks))
 
 
 def _plan(graph: _PopulationGraph) -> _Plan:
@@ -366,14 +416,26 @@ def _plan(graph: _PopulationGraph) -> _Plan:
     sources, targets = position[sources], position[targets]
     order = np.argsort(targets, kind="stable")
     sources, targets = sources[order], targets[order]
+    link_weights = np.asarray(graph.node_edges[2], dtype=np.float64)[order, None]
+    link_bounds = np.searchsorted(targets, bounds)
+    links = tuple(
+        _depth_links(
+            sources[link_bounds[d] : link_bounds[d + 1]],
+            targets[link_bounds[d] : link_bounds[d + 1]],
+            link_weights[link_bounds[d] : link_bounds[d + 1]],
+            int(bounds[d]),
+        )
+        for d in range(n_levels)
+    )
     return _Plan(
         n_genomes=len(graph.outputs),
         input_weights=weights,
         bounds=bounds,
         sources=sources,
         targets=targets,
-        link_weights=np.asarray(graph.node_edges[2], dtype=np.float64)[order, None],
-        link_bounds=np.searchsorted(targets, bounds),
+        link_weights=link_weights,
+        link_bounds=link_bounds,
+        links=links,
         bias=np.asarray(graph.bias, dtype=np.float64)[by_level, None],
         response=np.asarray(graph.response, dtype=np.float64)[by_level, None],
         activation=np.asarray(graph.activation)[by_level],

@@ -293,7 +293,7 @@ class GridSVMClassifier(ClassifierMixin, BaseEstimator):
         if C_grid.size * gamma_grid.size > 1:
             best_c, best_g = self._search(X_checked, y_checked, kind)
         else:
-            self.search_ = {"kind": "fixed", "requested": self.search, "fits": 0}
+            self.search_: dict[str, Any] = {"kind": "fixed", "requested": self.search, "fits": 0}
         self.best_C_ = float(C_grid[best_c])
         self.best_gamma_ = float(gamma_grid[best_g])
         self.svc_, _ = _fit_svc(

@@ -237,7 +237,7 @@ def train_body(context: JobContext, params: TrainParams) -> dict[str, Any]:
     with context.sessions() as session:
         frame = load_dataset(session, params.dataset)
     out_dir = context.artifacts_dir / f"job-{context.job_id}"
-    tuning = {
+    tuning: dict[str, Any] = {
         name: value
         for name, value in (("ig_threshold", params.ig_threshold), ("variance", params.variance))
         if value is not None

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import random
 from collections.abc import Iterator
 from typing import Any
 
+import neat
 import numpy as np
 import pytest
 from distributed import LocalCluster, get_task_stream
@@ -12,6 +14,8 @@ from distributed import LocalCluster, get_task_stream
 from learners.dataset import load_decisions, synthetic_decisions
 from learners.evaluation import stratified_cv
 from learners.neat_classifier import NEATClassifier
+from learners.neat_config import config_text, load_config
+from learners.neat_network import evaluate_population
 from learners.parallel import (
     CLUSTER_ENV,
     TRAIN_JOBS_ENV,
@@ -117,6 +121,54 @@ def test_neat_evaluates_on_threads_to_the_same_champion() -> None:
     ]
     assert fits[0].history_ == fits[1].history_
     np.testing.assert_array_equal(fits[0].predict_proba(X), fits[1].predict_proba(X))
+
+
+def test_the_evaluation_on_many_rows_equals_the_single_pass() -> None:
+    import learners.neat_network as network
+
+    config = load_config(
+        config_text(num_inputs=13, population_size=150, regime="blended", hidden_start=3)
+    )
+    genomes = _mutated(config, 150)
+    rng = np.random.default_rng(0)
+    small, large = rng.random((network.BLOCKS_ABOVE, 13)), rng.random((5000, 13))
+    single = {}
+    blocks_above = network.BLOCKS_ABOVE
+    try:
+        network.BLOCKS_ABOVE = 10**9  # one pass per 100 genomes over all rows
+        single = {
+            len(X): evaluate_population(genomes, config.genome_config, X) for X in (small, large)
+        }
+    finally:
+        network.BLOCKS_ABOVE = blocks_above
+    # Up to the threshold (the paper's sizes) the same computation, bit for bit …
+    np.testing.assert_array_equal(
+        evaluate_population(genomes, config.genome_config, small), single[len(small)]
+    )
+    # … above it blocks of rows and links summed by rank: equal up to rounding, and the
+    # same on one thread as on two.
+    one = evaluate_population(genomes, config.genome_config, large)
+    np.testing.assert_allclose(one, single[len(large)], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(
+        one, evaluate_population(genomes, config.genome_config, large, n_jobs=2)
+    )
+
+
+def _mutated(config: Any, size: int) -> list[Any]:
+    """A starting population mutated into hidden nodes, links between them, disabled links."""
+    state = random.getstate()
+    try:
+        population = neat.Population(config, seed=11)
+        genomes = list(population.population.values())
+        gc = config.genome_config
+        gc.node_add_prob, gc.conn_add_prob, gc.conn_delete_prob = 0.3, 0.5, 0.2
+        for genome in genomes:
+            for _ in range(15):
+                genome.mutate(gc)
+    finally:
+        random.setstate(state)
+    assert max(len(g.nodes) for g in genomes) > 3
+    return genomes
 
 
 def test_the_job_count_comes_from_the_argument_the_setting_or_the_cores(

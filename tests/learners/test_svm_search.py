@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -79,7 +80,12 @@ def test_halving_reaches_the_exhaustive_grids_cell_within_cv_noise(
     noisy: tuple[np.ndarray, np.ndarray],
 ) -> None:
     Z, y = noisy
-    common = {"C_grid": C_GRID, "gamma_grid": GAMMA_GRID, "cv": 5, "random_state": 2}
+    common: dict[str, Any] = {
+        "C_grid": C_GRID,
+        "gamma_grid": GAMMA_GRID,
+        "cv": 5,
+        "random_state": 2,
+    }
     full = GridSVMClassifier(search="exhaustive", **common).fit(Z, y)
     halving = GridSVMClassifier(search="halving", halving_min_rows=100, **common).fit(Z, y)
     assert halving.search_["kind"] == "halving" and full.search_["kind"] == "exhaustive"
