@@ -71,7 +71,7 @@ def crossing(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     sim_wall = time.perf_counter() - start
     figures = cm.run_figures(event.metrics, rows, config.game.max_games)
     figures.update(scenario=scenario, operator=operator, seed=seed, wall_s=sim_wall)
-    samples: list[tuple[str, int, float, float]] = []
+    samples: list[tuple[str, int, float, float, float]] = []
     if measure_crowd:
         floor = fd.walkable_polygon(world.market.width, world.market.height, world.market.stalls)
         areas = fd.measurement_areas(fd.BAZAAR_AREAS, floor)
@@ -170,7 +170,7 @@ CROWD_COLUMNS = (
     "samples",
     "mean density",
     "walking speed m/s",
-    "share < 0.2 m/s",
+    "walkers < 0.2 m/s",
     "Weidmann m/s",
     "difference",
     "verdict",
@@ -273,7 +273,7 @@ def calibrate(args: argparse.Namespace) -> dict[str, Any]:
             for s in r["crowd_samples"]
         ]
         if samples:
-            frame = pd.DataFrame(samples, columns=["area", "frame", "density", "speed"])
+            frame = pd.DataFrame(samples, columns=fd.SAMPLE_COLUMNS)
             crowd[sc] = fd.speed_density_table(frame)
     targets = cm.all_targets(summaries) + crowd_targets(crowd)
     return {

@@ -13,8 +13,12 @@ frame and measurement area (rectangles inside aisles of the bazaar map):
   Voronoi speed, normalised by the walkers' share of the area instead of the whole area,
   so dwellers and cut-off gaps do not count as standing people).
 
-Samples are binned by density; the mean speed per bin is set beside Weidmann's (1993)
-fundamental diagram v(ρ) = 1.34 · (1 − exp(−1.913 · (1/ρ − 1/5.4))).
+Each area and frame is one sample (density, speed, and the walkers' share under 0.2 m/s,
+weighted the same way). Samples are binned by density; the mean speed per bin is set
+beside Weidmann's (1993) fundamental diagram v(ρ) = 1.34 · (1 − exp(−1.913 · (1/ρ − 1/5.4))).
+Being per sample, the means weight a frame with one walker in an area like a frame with
+ten: that is the usual fundamental-diagram practice, and it reads higher than a mean over
+every walker's speed when queues form.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ WEIDMANN_FREE_SPEED = 1.34  # m/s
 WEIDMANN_GAMMA = 1.913  # 1/m^2
 WEIDMANN_JAM_DENSITY = 5.4  # 1/m^2
 DENSITY_EDGES: tuple[float, ...] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)  # 1/m^2
+SLOW_SPEED = 0.2  # m/s: a walker this slow is standing, not walking
+SAMPLE_COLUMNS = ["area", "frame", "density", "speed", "slow"]
 MIN_BIN_SAMPLES = 20  # area-frames; fewer and a bin's mean is not judged
 TOLERANCE = 0.20  # relative difference to Weidmann allowed
 FREE_FLOW_DENSITY = 0.2  # 1/m^2: the first bin is free flow
@@ -117,7 +123,7 @@ def area_samples(
     floor (PedPy gives them no cell). ``prune=False`` tessellates everyone
     in every frame (the same figures, slower: see ``near_areas``).
     """
-    columns = ["area", "frame", "density", "speed"]
+    columns = SAMPLE_COLUMNS
     # A body pressed against a stall may have its centre a hair inside it: off the floor.
     on_floor = shapely.contains_xy(floor, trajectories["x"], trajectories["y"])
     trajectories = trajectories[on_floor]
@@ -173,17 +179,27 @@ def near_areas(positions: pd.DataFrame, areas: Mapping[str, pedpy.MeasurementAre
 def walking_speed(
     per_person: pd.DataFrame, speed: pd.DataFrame, walking: pd.DataFrame
 ) -> pd.DataFrame:
-    """Per frame: the walkers' speeds weighted by their cell's area inside the measurement area."""
+    """Per frame: the walkers' mean speed and the share of them under ``SLOW_SPEED``.
+
+    Each walker is weighted by the area its cell shares with the measurement area.
+    """
     df = per_person[["id", "frame", "intersection"]].merge(
         speed[["id", "frame", "speed"]], on=["id", "frame"]
     )
     df = df.merge(walking, on=["id", "frame"])
     df["weight"] = shapely.area(df["intersection"].to_numpy())
     df = df[df["walking"] & (df["weight"] > 0)]
-    df = df.assign(weighted=df["weight"] * df["speed"])
-    sums = df.groupby("frame")[["weighted", "weight"]].sum()
+    df = df.assign(
+        weighted=df["weight"] * df["speed"],
+        slow=df["weight"] * (df["speed"] < SLOW_SPEED),
+    )
+    sums = df.groupby("frame")[["weighted", "slow", "weight"]].sum()
     return pd.DataFrame(
-        {"frame": sums.index, "speed": (sums["weighted"] / sums["weight"]).to_numpy()}
+        {
+            "frame": sums.index,
+            "speed": (sums["weighted"] / sums["weight"]).to_numpy(),
+            "slow": (sums["slow"] / sums["weight"]).to_numpy(),
+        }
     )
 
 
@@ -205,7 +221,7 @@ def speed_density_table(
             row.update(
                 density=rho,
                 speed=v,
-                slow_share=float((in_bin["speed"] < 0.2).mean()),
+                slow_share=float(in_bin["slow"].mean()),
                 weidmann=w,
                 relative_difference=(v - w) / w,
             )

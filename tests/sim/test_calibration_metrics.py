@@ -188,6 +188,7 @@ def test_tables_render_as_markdown() -> None:
     assert plain.splitlines()[2].startswith("1  2")
 
 
+@pytest.mark.slow
 def test_one_real_crossing_gives_every_figure_and_crowd_samples() -> None:
     result = calibrate.crossing(("a", "hawk", 0, True))
     f = result["figures"]
@@ -198,4 +199,4 @@ def test_one_real_crossing_gives_every_figure_and_crowd_samples() -> None:
     assert samples, "the crowd passed through no measurement area"
     areas = {s[0] for s in samples}
     assert areas <= set(calibrate.fd.BAZAAR_AREAS)
-    assert all(d > 0 and v >= 0 for _, _, d, v in samples)
+    assert all(d > 0 and v >= 0 and 0 <= slow <= 1 for _, _, d, v, slow in samples)

@@ -16,10 +16,11 @@ from sim import World, scenario_config
 from sim.market import load_map
 
 
-def lattice(frames: int, moving_rows: str = "all") -> pd.DataFrame:
+def lattice(frames: int, moving_rows: str = "all", standers_walk: bool = False) -> pd.DataFrame:
     """Pedestrians 1 m apart on a 20 m x 10 m floor; rows walk at 1 m/s along x.
 
-    ``moving_rows="even"``: odd rows stand still and are flagged as dwelling.
+    ``moving_rows="even"``: odd rows stand still, flagged as dwelling unless
+    ``standers_walk`` (walkers held up).
     """
     rows = []
     pid = 0
@@ -28,7 +29,7 @@ def lattice(frames: int, moving_rows: str = "all") -> pd.DataFrame:
         for i in range(13):
             for f in range(frames):
                 x = 2.5 + i + (f * fd.FRAME_INTERVAL_S if moves else 0.0)
-                rows.append((pid, f, x, 0.5 + j, moves))
+                rows.append((pid, f, x, 0.5 + j, moves or standers_walk))
             pid += 1
     return pd.DataFrame(rows, columns=["id", "frame", "x", "y", "walking"])
 
@@ -52,6 +53,7 @@ def test_a_unit_lattice_walking_at_one_metre_per_second() -> None:
     assert sorted(samples["frame"]) == list(range(5, 25))
     assert samples["density"].to_numpy() == pytest.approx(1.0, abs=1e-9)
     assert samples["speed"].to_numpy() == pytest.approx(1.0, abs=1e-9)
+    assert (samples["slow"] == 0.0).all()
 
 
 def test_dwellers_occupy_space_but_have_no_speed() -> None:
@@ -64,6 +66,17 @@ def test_dwellers_occupy_space_but_have_no_speed() -> None:
     assert samples["density"].between(0.85, 1.15).all()
     # Only walkers are averaged: with the dwellers it would be about 0.5.
     assert samples["speed"].to_numpy() == pytest.approx(1.0, abs=1e-9)
+    assert (samples["slow"] == 0.0).all()
+
+
+def test_walkers_held_up_slow_the_area_down() -> None:
+    """The same crowd, but the standing rows are walkers held up: half of them are slow."""
+    floor = box(0, 0, 20, 10)
+    areas = {"middle": pedpy.MeasurementArea(box(6, 2, 10, 8))}
+    samples = fd.area_samples(lattice(30, moving_rows="even", standers_walk=True), floor, areas)
+    assert samples["speed"].between(0.4, 0.6).all()
+    assert samples["slow"].between(0.4, 0.6).all()
+    assert samples["speed"].to_numpy() == pytest.approx(1.0 - samples["slow"].to_numpy())
 
 
 def test_a_lone_walker_counts_once_in_the_area() -> None:
@@ -114,12 +127,14 @@ def test_speed_density_table_bins_and_verdicts() -> None:
             "frame": range(50),
             "density": [0.1] * 25 + [0.5] * 20 + [0.9] * 5,
             "speed": [1.2] * 25 + [0.9] * 20 + [1.0] * 5,
+            "slow": [0.0] * 25 + [0.5] * 20 + [0.0] * 5,
         }
     )
     table = fd.speed_density_table(samples, edges=(0.0, 0.2, 0.6, 1.0), min_samples=10)
     free, mid, dense = table
     assert free["samples"] == 25 and free["speed"] == pytest.approx(1.2)
     assert free["weidmann"] == pytest.approx(1.34, abs=1e-6)
+    assert free["slow_share"] == 0.0 and mid["slow_share"] == 0.5
     assert free["relative_difference"] == pytest.approx(1.2 / 1.34 - 1)
     assert free["ok"] is True  # -10 % and >= 1.1 m/s
     w = float(fd.weidmann_speed(0.5))
