@@ -47,7 +47,7 @@ class StudyBody(BaseModel):
     crowd_overrides: Overrides = Field(default_factory=dict)
     max_participants: int | None = Field(default=None, ge=1, le=1_000_000, description="a cap")
     panel_param: str = Field(default="label", max_length=64, description="open link's id param")
-    completion_url: str | None = Field(default=None, max_length=2000, description="with {code}")
+    completion_url: str | None = Field(default=None, max_length=2000, description="{code}, {label}")
     return_url: str | None = Field(default=None, max_length=2000)
     idle_reminder_s: int = Field(default=30, ge=0, le=3600, description="0: no reminder")
 
