@@ -83,6 +83,9 @@ def server(database_url: str, tmp_path: Path) -> Iterator[Server]:
         "GIVEWAY_DATABASE_URL": database_url,
         "GIVEWAY_PORT": str(free_port()),
         "GIVEWAY_HOST": "127.0.0.1",
+        # one app process: each worker builds the market's grids at start (~4.5 CPU s);
+        # several workers and hosts are tested in tests/deploy/
+        "GIVEWAY_WORKERS": "1",
     }
     running = Server(env, tmp_path / "serve.log")
     try:
