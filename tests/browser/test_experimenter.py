@@ -26,6 +26,9 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow]
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "screenshots"
 PASSWORD = "experimenter pass 1"
 WAIT_MS = 60_000
+# Functions, not bare expressions: Playwright evaluates a bare string with eval(), which the
+# pages' Content-Security-Policy (no 'unsafe-eval') forbids.
+OPEN_LINK_SHOWN = "() => document.getElementById('open-link-output').innerText.includes('/o/')"
 
 
 @pytest.fixture
@@ -68,11 +71,11 @@ def test_an_experimenter_runs_a_study_from_the_browser(live_server: Any, page: A
 
     page.fill("#links-n", "2")
     page.click("#make-links")
-    page.wait_for_function("document.getElementById('links-output').textContent.includes('/p/')")
+    page.wait_for_function("() => document.getElementById('links-output').innerText.includes('/p')")
     links = page.inner_text("#links-output").split()
     assert len(links) == 2 and all(link.startswith(f"{live_server.url}/p/") for link in links)
     page.click("#make-open-link")
-    page.wait_for_function("document.getElementById('open-link-output').textContent.includes('/o/')")
+    page.wait_for_function(OPEN_LINK_SHOWN)
 
     with live_server.sessions() as session:  # a bot, as `giveway bots` makes them
         [(bot, token)] = study.create_participants(
