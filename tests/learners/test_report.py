@@ -120,7 +120,21 @@ def test_progress_runs_from_zero_to_one(run: tuple[Path, dict[str, Any]]) -> Non
     fractions = [f for f, _ in report["_progress"]]
     assert fractions[0] == 0.0 and fractions[-1] == pytest.approx(1.0)
     assert all(b >= a - 1e-12 for a, b in zip(fractions, fractions[1:], strict=False))
-    assert any("NEAT simplification: generation 4/4" in m for _, m in report["_progress"])
+    messages = [m for _, m in report["_progress"]]
+    assert any("NEAT simplification: generation 4/4" in m for m in messages)
+    # The grid counts every cell and its folds (~100 training rows: the exhaustive grid).
+    svm = [m for m in messages if m.startswith("SVM exhaustive: cells")]
+    assert svm[0] == "SVM exhaustive: cells 1/132 · folds 10/1320"
+    assert svm[-1] == "SVM exhaustive: cells 132/132 · folds 1320/1320"
+    assert len(svm) == 132
+    assert report["svm"]["search"]["kind"] == "exhaustive"
+    assert report["svm"]["search"]["full_fits"] == 1320
+    assert report["settings"]["backend"] == {
+        "kind": "local",
+        "n_jobs": 2,
+        "address": None,
+        "workers": 0,
+    }
 
 
 def test_saved_models_score_per_scenario(run: tuple[Path, dict[str, Any]], data_csv: Path) -> None:
