@@ -20,6 +20,7 @@ import schemathesis
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
+from schemathesis.core.result import Ok
 from schemathesis.specs.openapi.checks import (
     content_type_conformance,
     response_schema_conformance,
@@ -84,7 +85,10 @@ def test_no_server_error_and_no_schema_violation(
 ) -> None:
     app, admin = started
     schema = schemathesis.openapi.from_asgi("/api/openapi.json", app)
-    operations = [result.ok() for result in schema.get_all_operations()]
+    operations = []
+    for result in schema.get_all_operations():
+        assert isinstance(result, Ok), f"an operation the schema cannot describe: {result!r}"
+        operations.append(result.ok())
     assert len(operations) >= 30, "the schema lost most of its operations"
     for operation in operations:
         with subtests.test(operation=operation.label):
