@@ -6,6 +6,7 @@ servers do not collide; a port is probed free before it is handed out.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
@@ -76,7 +77,8 @@ class ServeProcess:
         """SIGKILL the whole process group (serve, its workers and its job consumer)."""
         if self.process is None:
             return
-        os.killpg(self.process.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):  # the whole group is gone already
+            os.killpg(self.process.pid, signal.SIGKILL)
         self.process.wait(timeout=10)
         self.process = None
 
