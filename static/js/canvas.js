@@ -35,6 +35,9 @@ export class MarketRenderer {
     this.scale = 1;
     this.offsetX = 0;
     this.offsetY = 0;
+    // Buffer pixels per drawing unit: the page sets the device's pixel ratio so lines stay
+    // sharp, and everything below is drawn in CSS pixels (width / pixelRatio wide).
+    this.pixelRatio = 1;
   }
 
   /** Sets the static map (the WebSocket's "map" message) and fits it to the canvas. */
@@ -45,8 +48,8 @@ export class MarketRenderer {
 
   fit() {
     if (!this.map) return;
-    const w = this.canvas.width - 2 * MARGIN_PX;
-    const h = this.canvas.height - 2 * MARGIN_PX;
+    const w = this.canvas.width / this.pixelRatio - 2 * MARGIN_PX;
+    const h = this.canvas.height / this.pixelRatio - 2 * MARGIN_PX;
     this.scale = Math.min(w / this.map.width, h / this.map.height);
     this.offsetX = MARGIN_PX + (w - this.map.width * this.scale) / 2;
     this.offsetY = MARGIN_PX + (h - this.map.height * this.scale) / 2;
@@ -61,8 +64,8 @@ export class MarketRenderer {
   /** Draws the map, then the snapshot; `snapshot` may be null (map only). */
   draw(snapshot) {
     const ctx = this.ctx;
-    ctx.setTransform(1, 0, 0, 1, 0, 0);
-    ctx.clearRect(0, 0, this.canvas.width, this.canvas.height);
+    ctx.setTransform(this.pixelRatio, 0, 0, this.pixelRatio, 0, 0);
+    ctx.clearRect(0, 0, this.canvas.width / this.pixelRatio, this.canvas.height / this.pixelRatio);
     if (!this.map) return;
     this.drawMap();
     if (!snapshot) return;
@@ -98,8 +101,8 @@ export class MarketRenderer {
   drawnBoxes() {
     if (!this.drawn) return [];
     const rect = this.canvas.getBoundingClientRect();
-    const sx = rect.width / this.canvas.width;
-    const sy = rect.height / this.canvas.height;
+    const sx = (rect.width * this.pixelRatio) / this.canvas.width;
+    const sy = (rect.height * this.pixelRatio) / this.canvas.height;
     const box = (id, c) => ({
       id, left: rect.left + (c.x - c.r) * sx, top: rect.top + (c.y - c.r) * sy,
       right: rect.left + (c.x + c.r) * sx, bottom: rect.top + (c.y + c.r) * sy,
@@ -273,7 +276,10 @@ export class MarketRenderer {
     ctx.fillRect(-l / 2, -w / 2, l, w);
     ctx.strokeStyle = inConflict ? COLORS.opponent : COLORS.robotEdge;
     ctx.lineWidth = inConflict ? 3 : 1.5;
-    ctx.strokeRect(-l / 2, -w / 2, l, w);
+    // The outline goes round the box, not over it: on a phone the box is a few pixels
+    // long and a centred red stroke would hide its green.
+    const pad = ctx.lineWidth / 2;
+    ctx.strokeRect(-l / 2 - pad, -w / 2 - pad, l + 2 * pad, w + 2 * pad);
     // a nose so the heading reads at a glance
     ctx.fillStyle = COLORS.heading;
     ctx.beginPath();

@@ -10,7 +10,7 @@ const MIN_CANVAS_PX = 120;
 /**
  * Lays out `stage` (holding `canvas` and `dock`) for a map of `aspect` = width / height.
  * `measureDock()` must give the dock's height with its tallest content (the prompt) shown.
- * Returns {layout, width, height} in CSS pixels.
+ * Returns {layout, width, height} (CSS pixels) and the buffer's pixelRatio.
  */
 export function fitStage(stage, canvas, dock, aspect, measureDock) {
   const top = stage.getBoundingClientRect().top + window.scrollY; // from the page's top
@@ -30,8 +30,8 @@ export function fitStage(stage, canvas, dock, aspect, measureDock) {
   const useBeside = besideFits && beside.width * beside.height >= below.width * below.height;
   const chosen = useBeside ? beside : below;
   stage.dataset.layout = useBeside ? "beside" : "below";
-  sizeCanvas(canvas, chosen.width, chosen.height);
-  return { layout: stage.dataset.layout, ...chosen };
+  const pixelRatio = sizeCanvas(canvas, chosen.width, chosen.height);
+  return { layout: stage.dataset.layout, pixelRatio, ...chosen };
 }
 
 function fitBox(width, height, aspect) {
@@ -40,15 +40,18 @@ function fitBox(width, height, aspect) {
 }
 
 /**
- * The drawing buffer is the CSS size: the renderer's line widths, rings and HUD text are
- * in buffer pixels, so a buffer at the device's pixel ratio would shrink them (a 14 px HUD
- * would read as 5 px on a phone). The price is softer edges on high-density screens.
+ * The CSS size as given; the drawing buffer at the device's pixel ratio (sharp on phones),
+ * which the renderer draws into in CSS pixels (MarketRenderer.pixelRatio).
  */
 function sizeCanvas(canvas, width, height) {
+  const ratio = Math.min(3, window.devicePixelRatio || 1);
   canvas.style.width = `${width}px`;
   canvas.style.height = `${height}px`;
-  if (canvas.width !== width) canvas.width = width;
-  if (canvas.height !== height) canvas.height = height;
+  const bufferW = Math.round(width * ratio);
+  const bufferH = Math.round(height * ratio);
+  if (canvas.width !== bufferW) canvas.width = bufferW;
+  if (canvas.height !== bufferH) canvas.height = bufferH;
+  return ratio;
 }
 
 /**

@@ -56,6 +56,7 @@ function layout() {
   if (page.state && page.state.study.condition === "model-override") extras.push($("override"));
   page.layout = fitStage($("stage"), $("market"), $("dock"), aspect,
     () => measureWithShown($("dock"), $("prompt"), extras));
+  page.renderer.pixelRatio = page.layout.pixelRatio;
   page.renderer.fit();
 }
 window.addEventListener("resize", layout);

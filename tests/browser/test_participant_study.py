@@ -42,7 +42,8 @@ PIXELS = """(points) => {
   const r = window.giveway.renderer;
   return points.map(([x, y]) => {
     const [cx, cy] = r.toCanvas(x, y);
-    return Array.from(r.ctx.getImageData(Math.round(cx), Math.round(cy), 1, 1).data);
+    const [bx, by] = [cx * r.pixelRatio, cy * r.pixelRatio]; // CSS -> buffer pixels
+    return Array.from(r.ctx.getImageData(Math.round(bx), Math.round(by), 1, 1).data);
   });
 }"""
 

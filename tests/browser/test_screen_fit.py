@@ -79,6 +79,14 @@ def check_fit(page: Any, width: int, height: int) -> dict[str, Any]:
     measured["canvas"] = as_edges(canvas)
     assert max(canvas["width"] / width, canvas["height"] / height) >= 0.75, canvas
     assert canvas["y"] + canvas["height"] <= height and canvas["x"] + canvas["width"] <= width
+    for shape in drawn:  # the boxes are where the canvas is on screen (any pixel ratio)
+        middle = ((shape["left"] + shape["right"]) / 2, (shape["top"] + shape["bottom"]) / 2)
+        assert canvas["x"] <= middle[0] <= canvas["x"] + canvas["width"], (shape, canvas)
+        assert canvas["y"] <= middle[1] <= canvas["y"] + canvas["height"], (shape, canvas)
+    ratio = page.evaluate("() => window.giveway.renderer.pixelRatio")
+    assert page.evaluate("() => document.getElementById('market').width") == round(
+        canvas["width"] * ratio
+    )
     return measured
 
 
