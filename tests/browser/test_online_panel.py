@@ -160,6 +160,17 @@ def test_a_prolific_participant_is_sent_back_with_their_code(
         declining.click("#decline-button")
         declining.wait_for_url(f"{PANEL}**", timeout=15_000)
         assert declining.url == BACK
+
+        participant.clear_cookies()
+        quitting = participant.new_page()
+        quitting.goto(f"{open_url}?PROLIFIC_PID=ghi")
+        quitting.check("#consent-check")
+        quitting.click("#consent-button")
+        quitting.wait_for_selector("#screen-instructions:not([hidden])")
+        quitting.click("#screen-instructions .quit-button")
+        quitting.wait_for_url(f"{PANEL}**", timeout=15_000)
+        assert quitting.url == BACK
+        assert landed[-2:] == [BACK, BACK]
     finally:
         participant.close()
         admin.close()
