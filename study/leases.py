@@ -32,7 +32,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
-from sqlalchemy import Update, select, update
+from sqlalchemy import Update, case, select, tuple_, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -111,14 +111,34 @@ def heartbeat(
     *,
     leases: Mapping[Lease, tuple[float | None, int | None]],
 ) -> set[Lease]:
-    """Refresh ``leases`` (lease -> (sim_time, pending_index)) and commit; the lost ones."""
-    lost = {
-        lease
-        for lease, (sim_time, pending) in leases.items()
-        if not _touch(session, lease, {"sim_time": sim_time, "pending_index": pending})
-    }
+    """Refresh ``leases`` (lease -> (sim_time, pending_index)) and commit; the lost ones.
+
+    One UPDATE for all of them (a process drives dozens of runs; one statement per run
+    cost as much as drawing them), then one SELECT of those still held.
+    """
+    if not leases:
+        return set()
+    held = tuple_(RunLease.run_id, RunLease.holder, RunLease.generation).in_(
+        [(lease.run_id, lease.holder, lease.generation) for lease in leases]
+    )
+    times = {lease.run_id: progress[0] for lease, progress in leases.items()}
+    pending = {lease.run_id: progress[1] for lease, progress in leases.items()}
+    session.execute(
+        update(RunLease)
+        .where(held)
+        .values(
+            heartbeat_at=utcnow(),
+            sim_time=case(times, value=RunLease.run_id, else_=RunLease.sim_time),
+            pending_index=case(pending, value=RunLease.run_id, else_=RunLease.pending_index),
+        )
+        .execution_options(synchronize_session=False)
+    )
+    rows = session.execute(
+        select(RunLease.run_id, RunLease.holder, RunLease.generation).where(held)
+    )
+    kept = {Lease(run_id=r, holder=str(h), generation=int(g)) for r, h, g in rows}
     session.commit()
-    return lost
+    return set(leases) - kept
 
 
 def release_lease(session: Session, *, lease: Lease) -> None:
