@@ -122,6 +122,7 @@ require_study_manager = permission_dependency(
 require_account_admin = permission_dependency(Permission.MANAGE_ACCOUNTS, "only admins do this")
 require_jobs_permission = permission_dependency(Permission.MANAGE_JOBS, "only admins run jobs")
 
+
 def require_study_access(study_id: RowId, request: Request, session: SessionDep) -> Study:
     """The study in the path, for a user who may work on it: an admin, its owner or a
     collaborator (``study.ownership``); 401 / 403 otherwise, 404 if there is none."""
