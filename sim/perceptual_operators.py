@@ -52,14 +52,14 @@ _STALE_S = 1e-3  # s; a scene older than the prompt by more than this is not the
 class PerceptualModel:
     """The population the participants are drawn from (defaults tuned in docs/reproduce.md)."""
 
-    assertiveness: tuple[float, float] = (-0.6, 0.6)  # normal mean, sd
-    impatience: tuple[float, float] = (1.3, 0.4)  # log-normal median, sigma
+    assertiveness: tuple[float, float] = (-2.2, 1.0)  # normal mean, sd
+    impatience: tuple[float, float] = (4.0, 0.4)  # log-normal median, sigma
     urgency: tuple[float, float] = (0.8, 0.5)  # log-normal median, sigma
     cautions: tuple[tuple[str, float], ...] = (
-        ("near", 2.0),  # weight at a zero gap
-        ("closing", 0.8),  # per m/s of closing speed
-        ("cone", 1.0),  # when the opponent's cone covers the robot's path
-        ("crowd", 0.5),  # per log(1 + people near)
+        ("near", 7.0),  # weight at a zero gap
+        ("closing", 3.0),  # per m/s of closing speed
+        ("cone", 3.0),  # when the opponent's cone covers the robot's path
+        ("crowd", 1.5),  # per log(1 + people near)
     )
     caution_spread: float = 0.35  # log-normal sigma of each caution weight
     lapse_range: tuple[float, float] = (0.03, 0.12)  # chance of a random move
