@@ -1,17 +1,22 @@
 """Load on the live server: N concurrent bot participants over loopback.
 
-Starts ``giveway serve`` as a subprocess (temporary data directory, SQLite), creates a
-one-run study with N bot participants, and lets them all play at once through the real
-HTTP + WebSocket path at real-time speed. Prints each session's frame rate and decision
-round trip (decision sent -> ack received, i.e. including the database commit), then the
-totals, against a baseline of one session alone measured in the same run.
+Starts ``giveway serve`` as a subprocess (temporary data directory, SQLite; by default all
+its workers, one per core), creates a one-run study with N bot participants, and lets them
+all play at once through the real HTTP + WebSocket path at real-time speed. Prints each
+session's frame rate and decision round trip (decision sent -> ack received, i.e.
+including the database commit), then the totals: frame rate, ack latency, the server's CPU
+per session (all its processes), the median frame size and bytes per second per session,
+and whether the runs kept real time (simulated seconds per streaming wall second), against
+a baseline of one session alone measured in the same run, on the same server.
 
-    python bench/server.py                      # 50 sessions at 20 Hz, 30 s runs
-    python bench/server.py --sessions 10 --hz 25 --seconds 20 --crowd 30
-    python bench/server.py --neat-job           # the same while a NEAT train job runs
+    python bench/server.py                          # 50 sessions at 20 Hz, then 100 at 10 Hz
+    python bench/server.py --loads 20@25 --seconds 20 --crowd 30
+    python bench/server.py --workers 1              # one app process, for comparison
+    python bench/server.py --neat-job               # the same while a NEAT train job runs
 
-Target on the 2-core development machine: 50 sessions holding 20 Hz with p99 ack < 50 ms.
-It reports; it does not assert.
+Targets on the 2-core development machine: 50 sessions at 20 Hz hold >= 19 Hz with ack
+p99 < 50 ms; 100 sessions at 10 Hz hold 10 Hz with p99 < 100 ms; median frame <= 1.5 KB;
+<= 0.02 server cores per session. It reports; it does not assert.
 """
 
 from __future__ import annotations
@@ -53,13 +58,32 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, round(q / 100 * (len(ordered) - 1)))]
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far (Linux /proc; NaN elsewhere)."""
+def _stat(pid: int) -> list[str] | None:
     try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
-        return float("nan")
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        return None
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time so far of a process and all its live descendants (the
+    serve process, its uvicorn workers, its job consumer); Linux /proc, NaN elsewhere."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        fields = _stat(int(entry.name)) if entry.name.isdigit() else None
+        if fields is not None:
+            parents[int(entry.name)] = int(fields[1])
+    family, grew = {pid}, True
+    while grew:
+        more = {child for child, parent in parents.items() if parent in family} - family
+        family |= more
+        grew = bool(more)
+    total = 0.0
+    for member in family:
+        fields = _stat(member)
+        if fields is not None:
+            total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf("SC_CLK_TCK") if _stat(pid) is not None else float("nan")
 
 
 def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
@@ -70,7 +94,7 @@ def make_tokens(url: str, n: int, args: argparse.Namespace) -> list[str]:
         with study.make_session_factory(engine)() as session:
             created = study.create_study(
                 session,
-                name=f"bench {n}",
+                name=f"bench {n} {os.urandom(3).hex()}",
                 scenarios=[args.scenario],
                 practice=False,
                 crowd_overrides=overrides,
@@ -158,7 +182,7 @@ def report(label: str, stats: list[BotStats], wall_s: float, hz: float, verbose:
             p50, p99 = percentile(s.ack_ms, 50), percentile(s.ack_ms, 99)
             print(
                 f"  session {i:3d}: {s.frame_rate:5.1f} frames/s, {s.decisions:3d} decisions, "
-                f"ack p50 {p50:6.1f} ms  p99 {p99:6.1f} ms"
+                f"ack p50 {p50:6.1f} ms  p99 {p99:6.1f} ms, real time x{real_time(s):.2f}"
             )
     print(
         f"{label}: {len(stats)} sessions in {wall_s:.1f} s | frame rate min "
@@ -166,17 +190,39 @@ def report(label: str, stats: list[BotStats], wall_s: float, hz: float, verbose:
         f"{len(acks)} decisions, ack p50 {percentile(acks, 50):.1f} ms, "
         f"p99 {percentile(acks, 99):.1f} ms, max {max(acks, default=float('nan')):.1f} ms"
     )
+    sizes = [b for s in stats for b in s.frame_bytes]
+    per_s = [sum(s.frame_bytes) / s.streaming_s for s in stats if s.streaming_s > 0]
+    speeds = [real_time(s) for s in stats]
+    kept = sum(x >= REAL_TIME_KEPT for x in speeds)
+    print(
+        f"  frames: median {statistics.median(sizes):.0f} B (p99 {percentile(sizes, 99):.0f} B),"
+        f" {statistics.median(per_s) / 1000:.1f} KB/s per session | real time: "
+        f"sim s per wall s min {min(speeds):.2f} / median {statistics.median(speeds):.2f}; "
+        f"{kept}/{len(stats)} runs kept real time (>= {REAL_TIME_KEPT:.2f})"
+    )
     return statistics.median(rates)
+
+
+REAL_TIME_KEPT = 30 / 33  # a 30 s run that streams for at most 33 s kept real time
+
+
+def real_time(stats: BotStats) -> float:
+    """Simulated seconds per wall second while frames flowed (1.0: real time)."""
+    return stats.sim_time_s / stats.streaming_s if stats.streaming_s > 0 else float("nan")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sessions", type=int, default=50)
-    parser.add_argument("--hz", type=float, default=20.0, help="GIVEWAY_SNAPSHOT_HZ")
+    parser.add_argument(
+        "--loads",
+        default="50@20,100@10",
+        help="comma-separated SESSIONS@HZ loads, each on its own fresh server",
+    )
     parser.add_argument("--seconds", type=float, default=30.0, help="each run's time limit")
     parser.add_argument("--crowd", type=int, default=15, help="pedestrians per world")
     parser.add_argument("--scenario", default="a")
     parser.add_argument("--operator", default="noisy-best-response")
+    parser.add_argument("--workers", type=int, default=None, help="default: serve's (cores)")
     parser.add_argument("--quiet", action="store_true", help="totals only")
     parser.add_argument(
         "--neat-job",
@@ -184,7 +230,14 @@ def main() -> None:
         help="run a NEAT train job (population 500) in the server's worker meanwhile",
     )
     args = parser.parse_args()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
+    for load in args.loads.split(","):
+        sessions, hz = load.split("@")
+        measure(args, int(sessions), float(hz))
 
+
+def measure(args: argparse.Namespace, sessions: int, hz: float) -> None:
+    """One load on a fresh server: warm-up, one session alone, then ``sessions`` at once."""
     with tempfile.TemporaryDirectory(prefix="giveway-bench-") as tmp:
         port = free_port()
         url = f"sqlite:///{Path(tmp) / 'giveway.sqlite3'}"
@@ -193,25 +246,29 @@ def main() -> None:
             "GIVEWAY_DATA_DIR": tmp,
             "GIVEWAY_DATABASE_URL": url,
             "GIVEWAY_PORT": str(port),
-            "GIVEWAY_SNAPSHOT_HZ": str(args.hz),
+            "GIVEWAY_SNAPSHOT_HZ": str(hz),
         }
-        warm_up_tokens = make_tokens(url, 1, args)
+        if args.workers is not None:
+            env["GIVEWAY_WORKERS"] = str(args.workers)
+        workers = args.workers or os.cpu_count() or 1
+        warm_up_tokens = make_tokens(url, 2 * workers, args)
         baseline_tokens = make_tokens(url, 1, args)
-        tokens = make_tokens(url, args.sessions, args)
+        tokens = make_tokens(url, sessions, args)
         log = open(Path(tmp) / "serve.log", "wb")  # noqa: SIM115 - closed below
         server = subprocess.Popen(SERVE, env=env, stdout=log, stderr=log)
         base_url = f"http://127.0.0.1:{port}"
         try:
             wait_until_up(base_url, server)
             print(
-                f"server pid {server.pid} on {base_url}, snapshot_hz {args.hz:g}, scenario "
-                f"{args.scenario}, crowd {args.crowd}, {args.seconds:g} s runs"
+                f"\nserver pid {server.pid} on {base_url}, {workers} worker(s), snapshot_hz "
+                f"{hz:g}, scenario {args.scenario}, crowd {args.crowd}, {args.seconds:g} s runs"
             )
-            # the first world of a process builds the map's grids: not part of the figures
+            # each worker's first world builds the map's grids: not part of the figures
             asyncio.run(play(base_url, warm_up_tokens, args.operator, speed=50))
+            wait_until_idle(server.pid)
             cpu = cpu_seconds(server.pid)
             stats, wall = asyncio.run(play(base_url, baseline_tokens, args.operator))
-            alone = report("baseline (1 session)", stats, wall, args.hz, verbose=False)
+            alone = report("baseline (1 session)", stats, wall, hz, verbose=False)
             cpu_alone, cpu = (cpu_seconds(server.pid) - cpu) / wall, cpu_seconds(server.pid)
             job_id, token = None, ""
             if args.neat_job:
@@ -229,18 +286,30 @@ def main() -> None:
                     headers={"Authorization": f"Bearer {token}"},
                     timeout=10,
                 )
-            loaded = report(f"{args.sessions} sessions", stats, wall, args.hz, not args.quiet)
+            loaded = report(f"{sessions} sessions", stats, wall, hz, not args.quiet)
             cpu_loaded = (cpu_seconds(server.pid) - cpu) / wall
             print(f"median frame rate under load / alone: {loaded / alone:.2f}")
             print(
-                f"server CPU: {cpu_alone:.3f} cores for one session, {cpu_loaded:.2f} cores "
-                f"under load (one process: the GIL caps it near 1); machine load average "
-                f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+                f"server CPU (all its processes): {cpu_alone:.3f} cores for one session alone; "
+                f"{cpu_loaded:.2f} cores under load = {cpu_loaded / sessions:.3f} per session; "
+                f"machine load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
             )
         finally:
             server.send_signal(signal.SIGTERM)
             server.wait(timeout=30)
             log.close()
+
+
+def wait_until_idle(pid: int, cores: float = 0.05, limit_s: float = 120.0) -> None:
+    """Waits until the server's processes use less than ``cores`` over a second: every
+    worker builds the market's grids once (seconds of CPU), which must not be measured."""
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        before = cpu_seconds(pid)
+        time.sleep(1.0)
+        if cpu_seconds(pid) - before < cores:
+            return
+    print(f"warning: the server was still busy after {limit_s:g} s of warm-up")
 
 
 def wait_until_up(base_url: str, server: subprocess.Popen[bytes]) -> None:
