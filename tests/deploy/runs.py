@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import json
 from collections.abc import Iterator
 from typing import Any
@@ -15,11 +14,6 @@ import study
 from server.frames import FrameDecoder
 from study.models import Decision
 
-# Bots were participants labelled bot-…; now they are marked (participants.is_bot).
-_MARKS_BOTS = "is_bot" in inspect.signature(study.create_participants).parameters
-BOT = {"is_bot": True} if _MARKS_BOTS else {}
-
-
 def bot_token(factory: Any, overrides: dict[str, Any], name: str = "deploy") -> str:
     """One bot participant (it may speed up) of a new one-run study; consent is given."""
     with factory() as session:
@@ -27,7 +21,7 @@ def bot_token(factory: Any, overrides: dict[str, Any], name: str = "deploy") -> 
             session, name=name, scenarios=["a"], practice=False, crowd_overrides=overrides
         )
         [(participant, token)] = study.create_participants(
-            session, study_id=created.id, n=1, external_labels=[f"bot-{name}"], **BOT
+            session, study_id=created.id, n=1, external_labels=[f"bot-{name}"], is_bot=True
         )
         study.record_consent(session, participant_id=participant.id)
     return str(token)
