@@ -14,6 +14,7 @@ import study
 from server.frames import FrameDecoder
 from study.models import Decision
 
+
 def bot_token(factory: Any, overrides: dict[str, Any], name: str = "deploy") -> str:
     """One bot participant (it may speed up) of a new one-run study; consent is given."""
     with factory() as session:
