@@ -171,8 +171,8 @@ def scenario_targets(scenario: str, s: Mapping[str, Mapping[str, Any]]) -> list[
                 scenario,
                 "dove",
                 "goal/contacts",
-                f"dove reaches the goal in >= 9/10 ({d['goal']}/{d['runs']}) with 0 contacts "
-                f"({d['contacts_total']} in all)",
+                f"dove reaches the goal in >= 9/10 and touches nobody (goal {d['goal']}/"
+                f"{d['runs']}, {d['contacts_total']} contacts in all)",
                 d["goal"] >= 0.9 * d["runs"] and d["contacts_total"] == 0,
             )
         )
