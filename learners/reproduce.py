@@ -41,6 +41,7 @@ from learners.reproduce_analysis import (
     lopo_section,
     pca_components,
     replay,
+    scene_matrix,
 )
 from learners.reproduce_data import FAMILIES, Phase, record_phase_pools, train_quotas
 from sim.features import FEATURE_NAMES
@@ -56,6 +57,7 @@ MODELS = ("svm", "rf", "neat")  # Table 4's row order
 _NEAT_SHARE = {"complexification": 1.0, "simplification": 2.5, "blended": 1.5}  # relative cost
 REPORT_VERSION = 2
 UNSEEN = "c"  # the scenario no model trains on
+SCENE_RF = "rf_scene"  # the ceiling's reference forest, trained on the scene cues
 
 # The paper's numbers (human operators), for the report to put beside this run's.
 PAPER: dict[str, Any] = {
@@ -556,7 +558,14 @@ def reproduce(
     lopo = _lopo(config, X, y, participants, sections, jobs, stages)
     with stages.stage("ceiling", "each learner against each operator's consistency"):
         trained = {m: models[m] for m in MODELS}
-        ceiling = ceiling_section(unseen_frame, trained, config.operators, config.seed)
+        scene_models = {}
+        if config.operators == "perceptual":  # a forest that sees the picture, for reference
+            size = sections["rf"]["best_n_estimators"]
+            forest = make_rf_pipeline(sizes=(size,), seed=config.seed)
+            scene_models[SCENE_RF] = forest.fit(scene_matrix(train_frame), y)
+        ceiling = ceiling_section(
+            unseen_frame, trained, config.operators, config.seed, scene_models
+        )
         ceiling["paper_table4"] = {m: PAPER["table4"][m][UNSEEN] for m in MODELS}
 
     report = json_ready(

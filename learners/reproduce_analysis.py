@@ -31,6 +31,7 @@ __all__ = [
     "lopo_section",
     "pca_components",
     "replay",
+    "scene_matrix",
 ]
 
 REPLAY_STREAM = 1  # the noise stream of the replay (the recording used stream 0)
@@ -86,15 +87,30 @@ def replay(
     return np.asarray(probabilities), np.asarray(moves, dtype=str)
 
 
+def scene_matrix(frame: pd.DataFrame) -> NDArray[np.float64]:
+    """The recorded scene cues as numbers (yes/no as 1/0), in SCENE_COLUMNS order."""
+    return frame[list(SCENE_COLUMNS)].astype(float).to_numpy(dtype=np.float64)
+
+
 def ceiling_section(
-    frame: pd.DataFrame, models: Mapping[str, Any], family: str, seed: int
+    frame: pd.DataFrame,
+    models: Mapping[str, Any],
+    family: str,
+    seed: int,
+    scene_models: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Per operator on ``frame`` (scenario c): each learner's accuracy beside the ceiling."""
+    """Per operator on ``frame`` (scenario c): each learner's accuracy beside the ceiling.
+
+    ``models`` read the 13 features; ``scene_models`` (named as they should appear) read
+    the scene cues instead, a reference for what the picture itself allows.
+    """
     X = frame[list(FEATURE_NAMES)].to_numpy(dtype=np.float64)
     y = frame["label"].astype(str).to_numpy()
     p, replayed = replay(frame, family, seed)
     likely = np.where(p > 0.5, "D", "C")
     predicted = {name: np.asarray(model.predict(X)).astype(str) for name, model in models.items()}
+    for name, model in (scene_models or {}).items():
+        predicted[name] = np.asarray(model.predict(scene_matrix(frame))).astype(str)
     participants = frame["participant"].astype(str).to_numpy()
 
     def scores(mask: NDArray[np.bool_]) -> dict[str, Any]:

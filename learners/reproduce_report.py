@@ -383,6 +383,9 @@ def _lopo(report: Mapping[str, Any]) -> str:
 def _ceiling(report: Mapping[str, Any]) -> str:
     ceiling = report["ceiling"]
 
+    scene = "rf_scene" in ceiling["pooled"]["learners"]
+    columns = ("rf", "svm", "neat", *(("rf_scene",) if scene else ()))
+
     def row(name: str, entry: Mapping[str, Any]) -> list[str]:
         learners = entry["learners"]
         return [
@@ -390,22 +393,41 @@ def _ceiling(report: Mapping[str, Any]) -> str:
             str(entry["n"]),
             _pct(entry["consistency"]),
             _pct(entry["most_likely_move"]),
-            *(_pct(learners[m]) for m in ("rf", "svm", "neat")),
+            *(_pct(learners[m]) for m in columns),
         ]
 
     rows = [row(q, e) for q, e in ceiling["per_participant"].items()]
     rows.append(row("all", ceiling["pooled"]))
     paper = ceiling["paper_table4"]
-    rows.append([PAPER_LABEL, "", "", "", *(_pct(paper[m]) for m in ("rf", "svm", "neat"))])
+    rows.append(
+        [PAPER_LABEL, "", "", "", *(_pct(paper.get(m)) if m in paper else "" for m in columns)]
+    )
+    note = (
+        " <b>RF on the scene</b>: the same forest trained on the operators' scene cues "
+        "instead of the 13 features, what a learner that sees the picture reaches."
+        if scene
+        else ""
+    )
     return (
         f"<p>Every decision played in the unseen scenario {ceiling['scenario']} during the "
         "test phase. <b>Consistency</b>: how often the same operator, replayed on the same "
         "situation with a different noise draw, makes the same move. <b>Most likely "
         "move</b>: how often the move the operator's own rule favours is the move it made, "
         "the accuracy of a learner that knew the rule. A learner can beat consistency (it "
-        "predicts the likelier move every time) but not, on average, the most likely move.</p>"
+        "predicts the likelier move every time) but not, on average, the most likely move."
+        + note
+        + "</p>"
         + _table(
-            ["operator", "decisions", "consistency", "most likely move", "RF", "SVM", "NEAT"],
+            [
+                "operator",
+                "decisions",
+                "consistency",
+                "most likely move",
+                "RF",
+                "SVM",
+                "NEAT",
+                *(("RF on the scene",) if scene else ()),
+            ],
             rows,
         )
     )

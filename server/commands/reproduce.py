@@ -59,6 +59,8 @@ def lopo_and_ceiling(report: dict[str, Any]) -> Table:
             _percent(ceiling["learners"][model]),
             _percent(report["ceiling"]["paper_table4"][model]),
         )
+    if "rf_scene" in ceiling["learners"]:
+        out.add_row("RF on the scene cues", "", "", _percent(ceiling["learners"]["rf_scene"]), "")
     out.add_row("operators' consistency", "", "", _percent(ceiling["consistency"]), "")
     out.add_row("their most likely move", "", "", _percent(ceiling["most_likely_move"]), "")
     return out

@@ -176,7 +176,7 @@ def test_the_ceiling_sets_each_learner_beside_each_operators_consistency(
     # deterministic; the rule's own favourite move is the better predictor of the two.
     assert 0.55 <= pooled["consistency"] < 1.0
     assert 0.5 < pooled["expected_consistency"] <= pooled["most_likely_move"] + 0.1
-    assert set(pooled["learners"]) == {"svm", "rf", "neat"}
+    assert set(pooled["learners"]) == {"svm", "rf", "neat", "rf_scene"}
     assert all(0.0 <= v <= 1.0 for v in pooled["learners"].values())
     assert pooled["learners"]["rf"] == pytest.approx(
         sum(v["learners"]["rf"] * v["n"] for v in per.values()) / pooled["n"]
