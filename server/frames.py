@@ -56,15 +56,30 @@ def _position(value: float) -> int:
     return round(value * POSITION_SCALE)
 
 
-def _row(agent: dict[str, Any], dwelling: bool) -> AgentRow:
-    return (
-        _position(agent["x"]),
-        _position(agent["y"]),
-        round(agent["heading"] * ANGLE_SCALE),
-        _position(agent["vx"]),
-        _position(agent["vy"]),
-        int(dwelling),
-    )
+def _rows(snapshot: dict[str, Any]) -> dict[int, AgentRow]:
+    """Every agent's quantised row, robot first (this runs for every frame of every run)."""
+    p, a = POSITION_SCALE, ANGLE_SCALE
+    robot = snapshot["robot"]
+    rows = {
+        ROBOT_ID: (
+            round(robot["x"] * p),
+            round(robot["y"] * p),
+            round(robot["heading"] * a),
+            round(robot["vx"] * p),
+            round(robot["vy"] * p),
+            0,
+        )
+    }
+    for ped in snapshot["pedestrians"]:
+        rows[ped["id"]] = (
+            round(ped["x"] * p),
+            round(ped["y"] * p),
+            round(ped["heading"] * a),
+            round(ped["vx"] * p),
+            round(ped["vy"] * p),
+            1 if ped["dwelling"] else 0,
+        )
+    return rows
 
 
 class FrameEncoder:
@@ -73,6 +88,7 @@ class FrameEncoder:
     def __init__(self) -> None:
         self._rows: dict[int, AgentRow] = {}
         self._sent: dict[str, Any] = {}
+        self._path: list[list[float]] | None = None  # the last path, before quantising
 
     def encode(self, snapshot: dict[str, Any]) -> str:
         """The ``frame`` message for ``snapshot`` (a ``world.snapshot()``), as JSON text."""
@@ -81,11 +97,10 @@ class FrameEncoder:
             "t": round(snapshot["t"] * 1000),
             "step": snapshot["step"],
         }
-        rows = {ROBOT_ID: _row(snapshot["robot"], False)}
-        for ped in snapshot["pedestrians"]:
-            rows[int(ped["id"])] = _row(ped, bool(ped["dwelling"]))
-        changed = [[pid, *row] for pid, row in rows.items() if self._rows.get(pid) != row]
-        gone = [pid for pid in self._rows if pid not in rows]
+        rows = _rows(snapshot)
+        last = self._rows
+        changed = [[pid, *row] for pid, row in rows.items() if last.get(pid) != row]
+        gone = [pid for pid in last if pid not in rows]
         self._rows = rows
         if changed:
             message["agents"] = changed
@@ -94,13 +109,16 @@ class FrameEncoder:
         mission = snapshot["mission"]
         costs = snapshot["costs"]
         parts = {
-            "path": [[_position(x), _position(y)] for x, y in snapshot["robot"]["path"]],
             "conflict": snapshot["conflict"],
             "pending": snapshot["pending"],
             "done": snapshot["done"],
             "mission": {"delay_s": round(mission["delay_s"], 1), "cost": round(mission["cost"], 2)},
             "costs": {key: round(value, 2) for key, value in costs.items()},
         }
+        path = snapshot["robot"]["path"]
+        if path != self._path:  # quantised only when the robot replanned
+            self._path = path
+            parts["path"] = [[_position(x), _position(y)] for x, y in path]
         for key, value in parts.items():
             if self._sent.get(key, ...) != value:
                 message[key] = value
