@@ -36,19 +36,26 @@ AgentRow = tuple[int, int, int, int, int, int]  # x, y, heading, vx, vy, dwellin
 def draw_config(config: WorldConfig) -> dict[str, Any]:
     """The ``draw`` block of the ``map`` message: everything a frame leaves out."""
     zones = config.zones
+    # The robot's own spaces may be smaller than a person's (ZoneConfig.robot_zones).
+    robot_zones = zones.robot_zones() if hasattr(zones, "robot_zones") else zones
     return {
-        "zones": {
-            "personal": zones.personal_distance,
-            "social": zones.social_distance,
-            "rear_factor": zones.rear_factor,
-            "cone_time": zones.cone_time,
-            "cone_half_angle": zones.cone_half_angle,
-            "cone_min_speed": zones.cone_min_speed,
-        },
+        "zones": _zone_parameters(zones),
+        "robot_zones": _zone_parameters(robot_zones),
         "robot": {"id": ROBOT_ID, "length": config.robot.length, "width": config.robot.width},
         "pedestrian_radius": config.crowd.radius,
         "mission": {"urgent": config.mission.urgent, "time_limit_s": config.time_limit_s},
         "quantisation": {"position": POSITION_SCALE, "angle": ANGLE_SCALE},
+    }
+
+
+def _zone_parameters(zones: Any) -> dict[str, float]:
+    return {
+        "personal": zones.personal_distance,
+        "social": zones.social_distance,
+        "rear_factor": zones.rear_factor,
+        "cone_time": zones.cone_time,
+        "cone_half_angle": zones.cone_half_angle,
+        "cone_min_speed": zones.cone_min_speed,
     }
 
 
@@ -173,6 +180,11 @@ class FrameDecoder:
             "costs": parts.get("costs", {}),
         }
 
+    def _zones(self, pid: int) -> dict[str, Any]:
+        if pid == ROBOT_ID:
+            return dict(self.draw.get("robot_zones", self.draw["zones"]))
+        return dict(self.draw["zones"])
+
     def _agent(self, pid: int) -> dict[str, Any]:
         x, y, heading, vx, vy, dwelling = self._rows[pid]
         vx_m, vy_m = vx / POSITION_SCALE, vy / POSITION_SCALE
@@ -184,7 +196,7 @@ class FrameDecoder:
             "vx": vx_m,
             "vy": vy_m,
             "dwelling": bool(dwelling),
-            "zones": derived_zones(self.draw["zones"], vx_m, vy_m),
+            "zones": derived_zones(self._zones(pid), vx_m, vy_m),
         }
 
 

@@ -426,6 +426,12 @@ export class FrameDecoder {
     };
   }
 
+  /** The robot's own spaces may be smaller than a person's (draw.robot_zones). */
+  zoneParameters(id) {
+    const { draw } = this;
+    return id === draw.robot.id && draw.robot_zones ? draw.robot_zones : draw.zones;
+  }
+
   agent(id) {
     const [x, y, heading, vx, vy, dwelling] = this.rows.get(id);
     const scale = this.draw.quantisation.position;
@@ -438,7 +444,7 @@ export class FrameDecoder {
       vx: velocity[0],
       vy: velocity[1],
       dwelling: Boolean(dwelling),
-      zones: deriveZones(this.draw.zones, ...velocity),
+      zones: deriveZones(this.zoneParameters(id), ...velocity),
     };
   }
 }
