@@ -371,7 +371,7 @@ def blocked_evaluation(population: int, n_rows: int, n_jobs: int, seed: int = 0)
     return {
         "base_s": base_s,
         "new_s": new_s,
-        "equal": bool(np.array_equal(base, got)),
+        "max_diff": float(np.abs(base - got).max()),
         "rows": n_rows,
         "population": population,
         "n_jobs": n_jobs,
