@@ -24,6 +24,21 @@ class ZoneConfig:
     cone_time: float = 3.0  # s of movement at current speed = cone radius
     cone_half_angle: float = math.radians(30.0)  # rad
     cone_min_speed: float = 0.1  # m/s; slower agents have no cone
+    # Who pays (DESIGN §2.3, "entering is an act"): an intrusion of b into a's zones is
+    # charged to b in proportion to b's own closing speed toward a, in full from this speed.
+    full_charge_speed: float = 0.5  # m/s
+    standing_share: float = 0.0  # share still charged to a b that does not close in (0: paper)
+    robot_space_scale: float = (
+        0.5  # the robot's personal and social distances, relative to a person's
+    )
+
+    def robot_zones(self) -> ZoneConfig:
+        """The zones the robot owns: a person's, with its personal space scaled."""
+        return replace(
+            self,
+            personal_distance=self.personal_distance * self.robot_space_scale,
+            social_distance=self.social_distance * self.robot_space_scale,
+        )
 
 
 @dataclass(frozen=True)
@@ -45,9 +60,11 @@ class GameConfig:
     max_games: int = 8  # the paper saw 2–8 games; a conflict unresolved after 8 is closed
     nd_radius: float = 3.0  # m, the d of Nd
     detection_interval: float = 0.1  # s between conflict checks
-    detection_radius: float = 5.0  # m, pedestrians farther from the robot are never opponents
+    detection_radius: float = 4.0  # m, pedestrians farther from the robot are never opponents
     crowd_game_interval: float = 0.5  # s between checks for pedestrian-pedestrian games
     crowd_game_radius: float = 2.5  # m
+    first_game_after_s: float = 1.0  # s; the robot starts moving and sensing at t = 0
+    rollout_substeps: int = 3  # integration steps per look-ahead sample when pricing a game
 
 
 @dataclass(frozen=True)
@@ -65,7 +82,16 @@ class CrowdConfig:
     shops_per_visit_max: int = 4  # shops visited before leaving through a gate
     avoidance_range: float = 1.2  # m, social-force interaction range
     avoidance_strength: float = 1.6  # m/s^2 at contact
-    robot_avoidance_strength: float = 0.6  # m/s^2; pedestrians leave the robot's games to the game
+    robot_avoidance_strength: float = 6.0  # m/s^2 at contact; pedestrians see the robot
+    robot_avoidance_decay: float = (
+        0.2  # m, e-folding gap of that force (squeezing past is possible)
+    )
+    robot_avoidance_range: float = 1.2  # m of predicted gap within which the robot is avoided
+    anticipation_time: float = 1.5  # s; pedestrians avoid where the robot will be, up to this
+    defiant_anticipation: float = 1.5  # s; the same while playing D against the robot
+    yield_speed_factor: float = 0.3  # share of its speed a pedestrian keeps while giving way
+    step_aside_speed: float = 0.6  # m/s sideways, away from the robot's line, while giving way
+    crowd_yield_factor: float = 0.8  # share of its speed kept when yielding to a pedestrian
     noise: float = 0.15  # m/s, bounded rationality in steering
     relaxation_time: float = 0.4  # s, how fast velocity follows the desired one
     # Strategy mix for games (weights; normalised when drawn).
@@ -95,6 +121,10 @@ class RobotConfig:
     crowd_cell_radius: float = 0.6  # m around a pedestrian that costs extra
     lookahead: float = 0.75  # m, path-following carrot distance
     goal_tolerance: float = 0.5  # m
+    dweller_cell_cost: float = 12.0  # extra cost of cells next to a dwelling shopper (an obstacle)
+    safety_stop_gap: float = 0.25  # m; the safety layer stops the robot at this gap ahead
+    safety_slow_gap: float = 1.5  # m; below this gap ahead the robot slows down linearly
+    safety_margin: float = 0.2  # m beside the robot's width that counts as "in its way"
 
 
 @dataclass(frozen=True)
@@ -106,6 +136,7 @@ class WorldConfig:
     map_name: str = "bazaar"
     dt: float = 1.0 / 30.0  # s per physics step
     time_limit_s: float = 240.0  # s; the crossing is abandoned after this
+    warmup_s: float = 10.0  # s the crowd walks (and plays) before the robot starts, clock at 0
     crowd: CrowdConfig = field(default_factory=CrowdConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     zones: ZoneConfig = field(default_factory=ZoneConfig)

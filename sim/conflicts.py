@@ -39,6 +39,7 @@ class Game:
     robot_by_combination: dict[str, float]
     opponent_moves: tuple[str, ...]  # drawn at the start, revealed after the robot's move
     robot_social_dd: float
+    costs: GameCosts  # every roll-out's costs, to compare with what is then played
 
 
 def robot_mission_costs(costs: GameCosts, td: float, mission: MissionConfig) -> np.ndarray:

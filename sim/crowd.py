@@ -32,7 +32,9 @@ class Crowd:
     dwell_until: Array
     visits_left: NDArray[np.int64]
     yield_until: Array  # s; a pedestrian who played C gives way until then
-    aside: Array  # (N, 2) velocity while giving way to the robot (zero: stand still)
+    yield_factor: Array  # (N,) share of its speed kept while giving way
+    defy_until: Array  # s; a pedestrian who played D against the robot keeps its course until then
+    aside: Array  # (N, 2) sideways velocity while giving way (zero: only slow down)
     heading: Array
     intent: Array  # (N, 2) velocity it would have if it walked on (its D move)
     strategy: NDArray[np.int64]  # index into STRATEGIES
@@ -70,6 +72,8 @@ def new_crowd(rng: np.random.Generator, config: CrowdConfig, n_shops: int) -> Cr
         dwell_until=np.zeros(n),
         visits_left=rng.integers(1, config.shops_per_visit_max + 1, n).astype(np.int64),
         yield_until=np.zeros(n),
+        yield_factor=np.ones(n),
+        defy_until=np.zeros(n),
         aside=np.zeros((n, 2)),
         heading=rng.uniform(-np.pi, np.pi, n),
         intent=np.zeros((n, 2)),
@@ -94,33 +98,10 @@ def respawn(
     crowd.target[k] = rng.integers(0, n_shops)
     crowd.visits_left[k] = rng.integers(1, config.shops_per_visit_max + 1)
     crowd.yield_until[k] = 0.0
+    crowd.yield_factor[k] = 1.0
+    crowd.defy_until[k] = 0.0
     crowd.aside[k] = 0.0
     crowd.strategy[k] = draw_strategies(rng, config, 1)[0]
     crowd.status[k] = rng.uniform(0.0, 1.0)
     crowd.assertiveness[k] = rng.uniform(0.0, 0.3)
     crowd.perceived_robot_status[k] = np.clip(config.robot_status + rng.normal(0.0, 0.1), 0, 1)
-
-
-def avoidance(pos: Array, vel: Array, radius: float, config: CrowdConfig) -> Array:
-    """Social-force repulsion among pedestrians, over the pairs within range only."""
-    n = len(pos)
-    push = np.zeros((n, 2))
-    if n < 2:
-        return push
-    disp = pos[:, None, :] - pos[None, :, :]
-    d2 = disp[..., 0] ** 2 + disp[..., 1] ** 2
-    reach = config.avoidance_range + 2 * radius
-    ii, jj = np.nonzero((d2 < reach * reach) & (d2 > 0.0))
-    if len(ii) == 0:
-        return push
-    d = disp[ii, jj]
-    dist = np.sqrt(d2[ii, jj])
-    gap = dist - 2 * radius
-    # Pedestrians react more to those ahead of them than to those behind.
-    v = vel[ii]
-    ahead = -(d[:, 0] * v[:, 0] + d[:, 1] * v[:, 1]) > 0
-    weight = np.exp(-np.maximum(gap, 0.0) / 0.35) * (0.6 + 0.4 * ahead) / dist
-    push[:, 0] = np.bincount(ii, weights=weight * d[:, 0], minlength=n)
-    push[:, 1] = np.bincount(ii, weights=weight * d[:, 1], minlength=n)
-    result: Array = config.avoidance_strength * push
-    return result

@@ -6,11 +6,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import WorldConfig
-from sim.lookahead import headings, sample_times
+from sim.lookahead import headings
 from sim.strategies import STRATEGIES, nash_p_cooperate, quantal_p_cooperate, status_move
-from sim.zones import circle_distance, intrusion_cost
+from sim.zones import charged_cost, circle_distance
 
 Array = NDArray[np.float64]
+
+
+def sample_times(tau: float, samples: int) -> Array:
+    times: Array = tau * np.arange(1, samples + 1) / samples
+    return times
 
 
 def conflicting_pairs(
@@ -40,19 +45,24 @@ def conflicting_pairs(
 def pair_costs(
     pa: Array, pb: Array, va: Array, vb: Array, ha: Array, hb: Array, config: WorldConfig
 ) -> Array:
-    """Social cost tables of pedestrian pair games by look-ahead (max over samples)."""
+    """Social cost tables of pedestrian pair games by look-ahead (max over samples).
+
+    C is the small adjustment the world then plays: walking on at ``crowd_yield_factor``
+    of one's speed; D walking on.  Who enters pays (``sim.zones.charged_cost``).
+    """
     zones, r = config.zones, config.crowd.radius
     times = sample_times(config.game.tau, config.game.samples)[:, None, None]
     tables = np.zeros((len(pa), 2, 2, 2))
+    slow = config.crowd.crowd_yield_factor
     for x in (0, 1):
         for y in (0, 1):
-            vel_a, vel_b = va * x, vb * y
+            vel_a, vel_b = va * (1.0 if x else slow), vb * (1.0 if y else slow)
             a_t = pa[None] + times * vel_a[None]
             b_t = pb[None] + times * vel_b[None]
             gap = circle_distance(a_t, r, b_t, r)
             head_a, head_b = headings(vel_a, ha), headings(vel_b, hb)
-            b_pays = intrusion_cost(gap, head_a[None], vel_a[None], b_t - a_t, zones)
-            a_pays = intrusion_cost(gap, head_b[None], vel_b[None], a_t - b_t, zones)
+            b_pays = charged_cost(gap, head_a[None], vel_a[None], b_t - a_t, vel_b[None], zones)
+            a_pays = charged_cost(gap, head_b[None], vel_b[None], a_t - b_t, vel_a[None], zones)
             tables[:, 0, x, y] = a_pays.max(axis=0)
             tables[:, 1, x, y] = b_pays.max(axis=0)
     return tables

@@ -67,8 +67,26 @@ def distance_fields(
     return dist
 
 
+ESCAPE_PASSES = 4  # cells into the inflated band around stalls that still point back out
+ESCAPE_PENALTY = 10.0  # m added per blocked cell, so the direction always leads out first
+
+
 def flow_directions(dist: Array) -> NDArray[np.float32]:
-    """Unit direction (W, H, 2) from each cell toward its lowest-distance neighbour."""
+    """Unit direction (W, H, 2) from each cell toward its lowest-distance neighbour.
+
+    A pedestrian pressed into the inflated band around a stall (a blocked cell of the
+    grid, though its body is outside the stall) is pointed back out to the free cells
+    instead of being left without a direction.
+    """
+    dist = dist.copy()
+    for _ in range(ESCAPE_PASSES):
+        unknown = ~np.isfinite(dist)
+        if not unknown.any():
+            break
+        reach = np.full(dist.shape, np.inf)
+        for di, dj, length in MOVES:
+            reach = np.minimum(reach, _shifted(dist, di, dj, np.inf) + length)
+        dist[unknown] = reach[unknown] + ESCAPE_PENALTY
     best = np.full(dist.shape, np.inf)
     direction = np.zeros((*dist.shape, 2), dtype=np.float32)
     for di, dj, length in MOVES:

@@ -59,7 +59,7 @@ class MicroConflictEnv(gym.Env[np.ndarray, np.int64]):
         if self._request is None:  # the crossing had no (more) games
             return self._observe(), 0.0, True, False, {"metrics": self._world.metrics()}
         move = MOVES[int(action)]
-        game = self._world.game
+        game = self._world.episode.game
         assert game is not None
         principal_move = game.opponent_moves[0]
         cost = float(game.robot[MOVES.index(move), MOVES.index(principal_move)])

@@ -1,7 +1,12 @@
-"""Kinematic look-ahead of a game: predict the players over tau and price every joint move.
+"""Look-ahead of a game: roll every joint move out as the world will play it, and price it.
 
-A pure function over a copy of the state (never a flag on the world's step).  Roll-outs
-are vectorised: all joint moves × all samples × all nearby pedestrians at once.
+A pure function over a copy of the state (never a flag on the world's step).  The
+roll-out integrates the very steering of ``sim.steering`` that the world's physics step
+uses: pedestrians follow their routes with the same avoidance (of each other and of the
+robot), a pedestrian's C is the same slow-down and step aside, the robot's D the same
+plan with the same safety stop, its C standing still.  Roll-outs are vectorised over all
+joint moves at once.  Costs are charged by the rule of ``sim.zones.charged_cost``: who
+enters pays, in proportion to its own closing speed.
 """
 
 from __future__ import annotations
@@ -11,10 +16,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.config import ZoneConfig
-from sim.zones import box_circle_distance, circle_distance, intrusion_cost
+from sim.config import CrowdConfig, RobotConfig, ZoneConfig
+from sim.steering import (
+    anticipation_horizons,
+    crowd_targets,
+    desired_velocities,
+    pedestrian_push,
+    relaxed_velocities,
+    robot_push,
+    safety_factor,
+    step_aside,
+)
+from sim.zones import box_circle_distance, charged_cost, circle_distance
 
 Array = NDArray[np.float64]
+MOVING_SPEED = 0.05  # m/s; slower agents keep their last heading
 
 
 @dataclass(frozen=True)
@@ -24,26 +40,65 @@ class Scene:
     robot_pos: Array  # (2,)
     robot_heading: float
     robot_path: Array  # (K, 2) polyline ahead of the robot, starting at robot_pos
-    robot_speed: float  # m/s when it plays D
-    robot_half_length: float
-    robot_half_width: float
     ped_pos: Array  # (N, 2)
-    ped_vel: Array  # (N, 2) current velocity (non-players are extrapolated with it)
-    ped_intent: Array  # (N, 2) velocity a pedestrian has when it plays D
+    ped_vel: Array  # (N, 2)
     ped_heading: Array  # (N,) rad, kept when a pedestrian stands still
-    ped_radius: float
+    ped_target: NDArray[np.int64]  # (N,) index of its shop or gate in ``flow``
+    ped_pref_speed: Array  # (N,) m/s
+    ped_walking: NDArray[np.bool_]  # (N,) False for dwelling shoppers
+    ped_factor: Array  # (N,) share of its speed kept (below 1 while giving way)
+    ped_aside: Array  # (N, 2) sideways velocity while giving way
+    ped_yield_left: Array  # (N,) s of giving way still to come
+    ped_defy_left: Array  # (N,) s of keeping its course against the robot still to come
+    flow: NDArray[np.float32]  # (T, W, H, 2) route directions of the pedestrian grid
+    resolution: float  # m per cell of ``flow``
+    crowd: CrowdConfig
+    robot: RobotConfig
+
+    @property
+    def size(self) -> int:
+        return len(self.ped_pos)
+
+
+@dataclass(frozen=True)
+class JointMoves:
+    """R joint moves: the robot's (True = D) and every pedestrian's giving-way plan."""
+
+    robot_d: NDArray[np.bool_]  # (R,)
+    factor: Array  # (R, N)
+    aside: Array  # (R, N, 2)
+    yield_left: Array  # (R, N) s
+    defy_left: Array  # (R, N) s
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """Charged social costs (max over the samples) and time lost, per joint move."""
+
+    robot_social: Array  # (R,) what the robot pays, summed over pedestrians
+    robot_per_ped: Array  # (R, N) what the robot pays for each pedestrian's zones
+    ped_into_robot: Array  # (R, N) what each pedestrian pays for the robot's zones
+    opponent_social: Array  # (R, k) what each opponent pays in all
+    robot_delay: Array  # (R,) s
+    opponent_delay: Array  # (R, k) s
+
+
+@dataclass(frozen=True)
+class GameCosts:
+    """Costs of every roll-out: robot moves × joint opponent moves."""
+
+    combos: tuple[str, ...]  # e.g. ("C|CD", ...): robot move | opponents' moves
+    robot_social: Array  # (R,)
+    robot_delay: Array  # (R,) s lost in the roll-out
+    opponent_social: Array  # (R, k)
+    opponent_delay: Array  # (R, k)
 
 
 def headings(vel: Array, fallback: Array) -> Array:
     """Direction of motion, or the stored heading for agents standing still."""
-    moving = np.hypot(vel[..., 0], vel[..., 1]) > 0.05
+    moving = np.hypot(vel[..., 0], vel[..., 1]) > MOVING_SPEED
     result: Array = np.where(moving, np.arctan2(vel[..., 1], vel[..., 0]), fallback)
     return result
-
-
-def sample_times(tau: float, samples: int) -> Array:
-    times: Array = tau * np.arange(1, samples + 1) / samples
-    return times
 
 
 def along_path(path: Array, distances: Array) -> tuple[Array, Array]:
@@ -59,156 +114,191 @@ def along_path(path: Array, distances: Array) -> tuple[Array, Array]:
     frac = (d - cum[idx]) / np.maximum(seg_len[idx], 1e-12)
     points = path[idx] + seg[idx] * frac[:, None]
     dirs = seg[idx] / np.maximum(seg_len[idx], 1e-12)[:, None]
+    at_end = d >= cum[-1] - 1e-9
+    dirs[at_end] = 0.0
     return points, dirs
 
 
-def robot_rollout(scene: Scene, move: str, times: Array) -> tuple[Array, Array, Array]:
-    """Robot positions (S,2), headings (S,) and velocities (S,2) under its move."""
-    n = len(times)
-    if move == "C":
-        pos = np.repeat(scene.robot_pos[None, :], n, axis=0)
-        return pos, np.full(n, scene.robot_heading), np.zeros((n, 2))
-    pos, dirs = along_path(scene.robot_path, scene.robot_speed * times)
-    moving = np.hypot(dirs[:, 0], dirs[:, 1]) > 0
-    heading = np.where(moving, np.arctan2(dirs[:, 1], dirs[:, 0]), scene.robot_heading)
-    return pos, heading, dirs * scene.robot_speed
+def combinations(k: int) -> list[str]:
+    """Joint moves of k opponents, first opponent's move first: "CC", "CD", "DC", "DD"."""
+    return [
+        "".join("D" if (code >> (k - 1 - i)) & 1 else "C" for i in range(k)) for code in range(2**k)
+    ]
 
 
-@dataclass(frozen=True)
-class GameCosts:
-    """Costs of every roll-out: robot moves × joint opponent moves."""
-
-    combos: tuple[str, ...]  # e.g. ("C|CD", ...): robot move | opponents' moves
-    robot_social: Array  # (R,)
-    robot_delay: Array  # (R,) s lost in the roll-out
-    opponent_social: Array  # (R, k)
-    opponent_delay: Array  # (R, k)
-
-
-def price_rollouts(
-    scene: Scene, opponents: list[int], zones: ZoneConfig, tau: float, samples: int
-) -> GameCosts:
-    """Social cost (max over samples) and delay of every joint move of robot and opponents."""
-    k = len(opponents)
-    times = sample_times(tau, samples)
-    combos: list[str] = []
-    rob_soc, rob_delay, opp_soc, opp_delay = [], [], [], []
-    for robot_move in ("C", "D"):
-        r_pos, r_head, r_vel = robot_rollout(scene, robot_move, times)
-        for code in range(2**k):
-            moves = "".join("D" if (code >> (k - 1 - i)) & 1 else "C" for i in range(k))
-            combos.append(f"{robot_move}|{moves}")
-            vel = scene.ped_vel.copy()
+def joint_moves(scene: Scene, opponents: list[int], combos: list[str], tau: float) -> JointMoves:
+    """The giving-way plans of every robot move × opponent combination (robot C rows first)."""
+    rows = [(r, c) for r in "CD" for c in combos]
+    n = scene.size
+    factor = np.repeat(scene.ped_factor[None, :], len(rows), axis=0)
+    aside = np.repeat(scene.ped_aside[None, :, :], len(rows), axis=0)
+    left = np.repeat(scene.ped_yield_left[None, :], len(rows), axis=0)
+    defy = np.repeat(scene.ped_defy_left[None, :], len(rows), axis=0)
+    if opponents:
+        aside_of = step_aside(
+            scene.robot_pos,
+            scene.robot_heading,
+            scene.ped_pos[opponents],
+            scene.crowd.step_aside_speed,
+        )
+        for r, (_, combo) in enumerate(rows):
             for i, ped in enumerate(opponents):
-                vel[ped] = scene.ped_intent[ped] if moves[i] == "D" else 0.0
-            p_pos = scene.ped_pos[None, :, :] + times[:, None, None] * vel[None, :, :]
-            rp, rh, rv, pp, stop = _freeze_at_contact(scene, opponents, r_pos, r_head, r_vel, p_pos)
-            soc_r, soc_o = _social_costs(scene, opponents, rp, rh, rv, pp, vel, zones)
-            rob_soc.append(soc_r)
-            opp_soc.append(soc_o)
-            travelled_r = scene.robot_speed * (times[stop] if robot_move == "D" else 0.0)
-            rob_delay.append(tau - travelled_r / max(scene.robot_speed, 1e-9))
-            opp_delay.append(np.array([tau - (times[stop] if m == "D" else 0.0) for m in moves]))
-    return GameCosts(
-        combos=tuple(combos),
-        robot_social=np.array(rob_soc),
-        robot_delay=np.array(rob_delay),
-        opponent_social=np.array(opp_soc).reshape(len(combos), k),
-        opponent_delay=np.array(opp_delay).reshape(len(combos), k),
-    )
+                yields = combo[i] == "C"
+                factor[r, ped] = scene.crowd.yield_speed_factor if yields else 1.0
+                aside[r, ped] = aside_of[i] if yields else 0.0
+                left[r, ped] = tau if yields else 0.0
+                defy[r, ped] = 0.0 if yields else tau
+    robot_d = np.array([r == "D" for r, _ in rows])
+    assert factor.shape == (len(rows), n)
+    return JointMoves(robot_d, factor, aside, left, defy)
 
 
-def _freeze_at_contact(
-    scene: Scene, opponents: list[int], r_pos: Array, r_head: Array, r_vel: Array, p_pos: Array
-) -> tuple[Array, Array, Array, Array, int]:
-    """Stop the roll-out at the first sample where the robot touches an opponent."""
-    gaps = box_circle_distance(
-        r_pos[:, None, :],
-        r_head[:, None],
-        scene.robot_half_length,
-        scene.robot_half_width,
-        p_pos[:, opponents, :],
-        scene.ped_radius,
-    )
-    touching = np.nonzero((gaps <= 0.0).any(axis=1))[0]
-    if len(touching) == 0:
-        return r_pos, r_head, r_vel, p_pos, len(r_pos) - 1
-    s = int(touching[0])
-    n = len(r_pos)
-    idx = np.minimum(np.arange(n), s)
-    return r_pos[idx], r_head[idx], r_vel[idx], p_pos[idx], s
-
-
-def _social_costs(
+def roll_out(
     scene: Scene,
+    moves: JointMoves,
     opponents: list[int],
+    zones: ZoneConfig,
+    tau: float,
+    samples: int,
+    substeps: int,
+) -> Rollout:
+    """Integrate every joint move for tau (samples × substeps steps) and charge the costs."""
+    crowd, robot = scene.crowd, scene.robot
+    n_rows, n = moves.factor.shape
+    dt = tau / (samples * substeps)
+    robot_radius = robot.length / 2
+    travelled = np.zeros(n_rows)
+    r_pos = np.repeat(scene.robot_pos[None, :], n_rows, axis=0)
+    r_head = np.full(n_rows, scene.robot_heading)
+    r_vel = np.zeros((n_rows, 2))
+    p_pos = np.repeat(scene.ped_pos[None], n_rows, axis=0)
+    p_vel = np.repeat(scene.ped_vel[None], n_rows, axis=0)
+    p_head = np.repeat(scene.ped_heading[None], n_rows, axis=0)
+    robot_social = np.zeros(n_rows)
+    per_ped = np.zeros((n_rows, n))
+    into_robot = np.zeros((n_rows, n))
+    opp_social = np.zeros((n_rows, len(opponents)))
+    intended = desired_velocities(
+        scene.flow,
+        scene.resolution,
+        scene.ped_target,
+        scene.ped_pos,
+        scene.ped_pref_speed,
+        scene.ped_walking,
+    )
+    start = p_pos.copy()
+    t = 0.0
+    for _ in range(samples):
+        for _ in range(substeps):
+            yielding = moves.yield_left > t + 1e-9
+            factor = np.where(yielding, moves.factor, 1.0)
+            aside = np.where(yielding[..., None], moves.aside, 0.0)
+            horizon = anticipation_horizons(moves.defy_left > t + 1e-9, crowd)
+            _, direction = along_path(scene.robot_path, travelled)
+            speed = robot.cruise_speed * safety_factor(r_pos, direction, p_pos, crowd.radius, robot)
+            speed = np.where(moves.robot_d, speed, 0.0)
+            r_vel = direction * speed[:, None]
+            desired = desired_velocities(
+                scene.flow,
+                scene.resolution,
+                scene.ped_target,
+                p_pos,
+                scene.ped_pref_speed,
+                scene.ped_walking,
+            )
+            push = pedestrian_push(p_pos, desired, p_vel, crowd.radius, crowd) + robot_push(
+                p_pos, desired, r_pos, r_vel, robot_radius, crowd.radius, horizon, crowd
+            )
+            target = crowd_targets(desired, factor, aside, push, crowd)
+            p_vel = relaxed_velocities(p_vel, target, scene.ped_walking, dt, crowd)
+            p_pos = p_pos + p_vel * dt
+            travelled = travelled + speed * dt
+            r_pos, _ = along_path(scene.robot_path, travelled)
+            moving = speed > MOVING_SPEED
+            r_head = np.where(moving, np.arctan2(direction[:, 1], direction[:, 0]), r_head)
+            p_head = headings(p_vel, p_head)
+            t += dt
+        costs = charged_costs(r_pos, r_head, r_vel, p_pos, p_vel, p_head, opponents, scene, zones)
+        robot_social = np.maximum(robot_social, costs[0].sum(axis=1))
+        per_ped = np.maximum(per_ped, costs[0])
+        into_robot = np.maximum(into_robot, costs[1])
+        opp_social = np.maximum(opp_social, costs[2])
+    robot_delay = tau - travelled / robot.cruise_speed
+    opp_delay = np.zeros((n_rows, len(opponents)))
+    for i, ped in enumerate(opponents):
+        walk_speed = float(np.hypot(intended[ped, 0], intended[ped, 1]))
+        if walk_speed > 1e-6:
+            progress = (p_pos[:, ped] - start[:, ped]) @ (intended[ped] / walk_speed)
+            opp_delay[:, i] = np.maximum(tau - progress / walk_speed, 0.0)
+    return Rollout(robot_social, per_ped, into_robot, opp_social, robot_delay, opp_delay)
+
+
+def charged_costs(
     r_pos: Array,
     r_head: Array,
     r_vel: Array,
     p_pos: Array,
     p_vel: Array,
+    p_head: Array,
+    opponents: list[int],
+    scene: Scene,
     zones: ZoneConfig,
-) -> tuple[float, Array]:
-    """Robot's and each opponent's social cost, max over the samples."""
-    ped_heading = headings(p_vel, scene.ped_heading)
-    gap = box_circle_distance(
-        r_pos[:, None, :],
-        r_head[:, None],
-        scene.robot_half_length,
-        scene.robot_half_width,
-        p_pos,
-        scene.ped_radius,
-    )  # (S, N)
-    to_robot = r_pos[:, None, :] - p_pos  # from each pedestrian to the robot
-    robot_pays = intrusion_cost(gap, ped_heading[None, :], p_vel[None, :, :], to_robot, zones)
-    robot_social = float(robot_pays.sum(axis=1).max())
-    opp_social = np.zeros(len(opponents))
+) -> tuple[Array, Array, Array]:
+    """Instantaneous charges: robot per pedestrian, pedestrian for the robot, opponents in all."""
+    half_l, half_w = scene.robot.length / 2, scene.robot.width / 2
+    radius = scene.crowd.radius
+    gap = box_circle_distance(r_pos[:, None, :], r_head[:, None], half_l, half_w, p_pos, radius)
+    to_robot = r_pos[:, None, :] - p_pos
+    robot_pays = charged_cost(gap, p_head, p_vel, to_robot, r_vel[:, None, :], zones)
+    ped_pays = charged_cost(
+        gap, r_head[:, None], r_vel[:, None, :], -to_robot, p_vel, zones.robot_zones()
+    )
+    opp = np.zeros((len(r_pos), len(opponents)))
     for i, ped in enumerate(opponents):
-        into_robot = intrusion_cost(gap[:, ped], r_head, r_vel, p_pos[:, ped, :] - r_pos, zones)
-        others = np.arange(len(scene.ped_pos)) != ped
-        o_pos = p_pos[:, others, :]
-        g = circle_distance(o_pos, scene.ped_radius, p_pos[:, ped : ped + 1, :], scene.ped_radius)
-        into_peds = intrusion_cost(
-            g,
-            ped_heading[None, others],
-            p_vel[None, others, :],
-            p_pos[:, ped : ped + 1, :] - o_pos,
-            zones,
-        ).sum(axis=1)
-        opp_social[i] = float((into_robot + into_peds).max())
-    return robot_social, opp_social
+        others = np.arange(scene.size) != ped
+        o_pos, o_vel, o_head = p_pos[:, others], p_vel[:, others], p_head[:, others]
+        me = p_pos[:, ped : ped + 1]
+        g = circle_distance(o_pos, radius, me, radius)
+        into_peds = charged_cost(g, o_head, o_vel, me - o_pos, p_vel[:, ped : ped + 1], zones)
+        opp[:, i] = ped_pays[:, ped] + into_peds.sum(axis=1)
+    return robot_pays, ped_pays, opp
 
 
-def pair_dd_social(
-    scene: Scene, candidates: NDArray[np.int64], zones: ZoneConfig, tau: float, samples: int
-) -> Array:
-    """For each candidate pedestrian: the social part of (D, D) in its pair game with the robot.
+def price_rollouts(
+    scene: Scene, opponents: list[int], zones: ZoneConfig, tau: float, samples: int, substeps: int
+) -> GameCosts:
+    """Social cost and delay of every joint move of the robot and its opponents."""
+    combos = combinations(len(opponents))
+    moves = joint_moves(scene, opponents, combos, tau)
+    out = roll_out(scene, moves, opponents, zones, tau, samples, substeps)
+    return GameCosts(
+        combos=tuple(f"{r}|{c}" for r in "CD" for c in combos),
+        robot_social=out.robot_social,
+        robot_delay=out.robot_delay,
+        opponent_social=out.opponent_social,
+        opponent_delay=out.opponent_delay,
+    )
 
-    Both walk on (robot along its plan, pedestrian at its intended velocity); the value is
-    the larger of what the robot pays for entering the pedestrian's zones and what the
-    pedestrian pays for entering the robot's, max over the samples.  Non-zero starts a
-    micro-conflict; zero again for every opponent resolves it (DESIGN §2.5).
+
+def pair_dd_social(scene: Scene, zones: ZoneConfig, tau: float, samples: int) -> Array:
+    """For each pedestrian of the scene: the social part of (D, D) in its game with the robot.
+
+    Everyone walks on (the robot along its plan with its safety stop, the crowd along its
+    routes with its avoidance); the value is the larger of what the robot is charged for
+    entering the pedestrian's zones and what the pedestrian is charged for entering the
+    robot's, max over the samples.  Non-zero starts a micro-conflict; zero again resolves
+    it (DESIGN §2.5).  The same roll-out as a game's, at one step per sample.
     """
-    if len(candidates) == 0:
+    if scene.size == 0:
         return np.zeros(0)
-    times = sample_times(tau, samples)
-    r_pos, r_head, r_vel = robot_rollout(scene, "D", times)
-    vel = scene.ped_intent[candidates]
-    p_pos = scene.ped_pos[candidates][None, :, :] + times[:, None, None] * vel[None, :, :]
-    gap = box_circle_distance(
-        r_pos[:, None, :],
-        r_head[:, None],
-        scene.robot_half_length,
-        scene.robot_half_width,
-        p_pos,
-        scene.ped_radius,
+    moves = joint_moves(scene, [], [""], tau)
+    dd = JointMoves(
+        moves.robot_d[1:],
+        moves.factor[1:],
+        moves.aside[1:],
+        moves.yield_left[1:],
+        moves.defy_left[1:],
     )
-    heading = np.arctan2(vel[:, 1], vel[:, 0])
-    robot_pays = intrusion_cost(
-        gap, heading[None, :], vel[None, :, :], r_pos[:, None, :] - p_pos, zones
-    )
-    ped_pays = intrusion_cost(
-        gap, r_head[:, None], r_vel[:, None, :], p_pos - r_pos[:, None, :], zones
-    )
-    value: Array = np.maximum(robot_pays.max(axis=0), ped_pays.max(axis=0))
+    out = roll_out(scene, dd, [], zones, tau, samples, 1)
+    value: Array = np.maximum(out.robot_per_ped[0], out.ped_into_robot[0])
     return value

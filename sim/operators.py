@@ -7,7 +7,7 @@ all implement :class:`Operator`.  Bots that draw random numbers own a seeded gen
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -74,24 +74,29 @@ class Threshold:
 
 @dataclass
 class Noisy:
-    """Wraps an operator and flips its move with probability ``p`` (bounded rationality)."""
+    """Wraps an operator and flips its move with probability ``p`` (bounded rationality).
+
+    Each flip is drawn from a generator of its own keyed by ``(seed, run seed, decision
+    index)``, so a bot's moves in a run depend only on that run's seed and the bot's own
+    parameters: run S of a batch is reproduced by ``--seed S --runs 1``, and a repeated
+    prompt gets the same move.
+    """
 
     inner: Operator
     p: float = 0.1
     seed: int = 0
     name: str = ""
-    _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.p <= 1.0:
             raise ValueError(f"flip probability must be in [0, 1], got {self.p}")
-        self._rng = np.random.default_rng(self.seed)
         if not self.name:
             self.name = f"noisy-{self.inner.name}"
 
     def decide(self, request: DecisionRequest) -> Move:
         move = self.inner.decide(request)
-        if self._rng.random() < self.p:
+        draw = np.random.default_rng([self.seed, request.seed, request.decision_index]).random()
+        if draw < self.p:
             return "D" if move == "C" else "C"
         return move
 

@@ -25,7 +25,7 @@ This is a stand-in for data, not a model of people (see docs/reproduce.md).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -126,15 +126,16 @@ class PaperLikeOperator:
     seed: int = 0
     stream: int = 0
     name: str = ""
-    _rng: np.random.Generator = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        self._rng = np.random.default_rng([self.seed, self.profile.participant, 1, self.stream])
         if not self.name:
             self.name = f"paper-like-{self.profile.participant}"
 
     def decide(self, request: DecisionRequest) -> Move:
-        return "D" if self._rng.random() < self.profile.p_defect(request.features) else "C"
+        """D with the profile's probability, drawn per (run seed, decision)."""
+        key = [self.seed, self.profile.participant, 1, self.stream, request.seed]
+        draw = np.random.default_rng([*key, request.decision_index]).random()
+        return "D" if draw < self.profile.p_defect(request.features) else "C"
 
 
 def paper_like_operator(

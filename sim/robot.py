@@ -36,13 +36,23 @@ class RobotNavigator:
         cy = (np.arange(grid.ny) + 0.5) * grid.resolution
         self._cx, self._cy = np.meshgrid(cx, cy, indexing="ij")
 
-    def crowd_costs(self, ped_pos: Array) -> Array:
-        """Extra traversal cost of every cell: ``crowd_cell_cost`` near any pedestrian."""
+    def crowd_costs(self, ped_pos: Array, dweller_pos: Array | None = None) -> Array:
+        """Extra traversal cost of every cell near a pedestrian; dwelling shoppers cost more.
+
+        A shopper standing at a stall is an obstacle for the planner, not a player: the
+        cells around it cost ``dweller_cell_cost``, around a walker ``crowd_cell_cost``.
+        """
         costs = np.zeros(self.grid.shape)
+        dwellers = np.zeros((0, 2)) if dweller_pos is None else dweller_pos
+        self._mark(costs, ped_pos, self.config.crowd_cell_cost)
+        self._mark(costs, dwellers, self.config.dweller_cell_cost)
+        return costs
+
+    def _mark(self, costs: Array, positions: Array, cost: float) -> None:
         r = self.config.crowd_cell_radius
         res = self.grid.resolution
         reach = int(math.ceil(r / res))
-        for x, y in ped_pos:
+        for x, y in positions:
             i0, j0 = int(x / res), int(y / res)
             i_lo, i_hi = max(i0 - reach, 0), min(i0 + reach + 1, self.grid.nx)
             j_lo, j_hi = max(j0 - reach, 0), min(j0 + reach + 1, self.grid.ny)
@@ -51,15 +61,14 @@ class RobotNavigator:
             dx = self._cx[i_lo:i_hi, j_lo:j_hi] - x
             dy = self._cy[i_lo:i_hi, j_lo:j_hi] - y
             window = costs[i_lo:i_hi, j_lo:j_hi]
-            window[dx * dx + dy * dy <= r * r] = self.config.crowd_cell_cost
-        return costs
+            window[dx * dx + dy * dy <= r * r] = cost
 
-    def replan(self, robot_pos: Array, ped_pos: Array) -> None:
+    def replan(self, robot_pos: Array, ped_pos: Array, dweller_pos: Array | None = None) -> None:
         """Move the start to the robot, update the cells the crowd changed, repair the plan."""
         cell = self.grid.cell_of(float(robot_pos[0]), float(robot_pos[1]))
         cell = self.grid.nearest_free(*cell)
         self.planner.move_start(cell)
-        self.planner.update_costs(self.crowd_costs(ped_pos))
+        self.planner.update_costs(self.crowd_costs(ped_pos, dweller_pos))
         self.planner.compute_shortest_path()
         self.path = self._polyline(robot_pos)
 

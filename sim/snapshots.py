@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from sim.config import ZoneConfig
 from sim.crowd import DWELLING
+from sim.episode import Episode, Statics, mission_cost_now, time_delay
 from sim.market import MarketMap
-
-if TYPE_CHECKING:
-    from sim.world import World
 
 
 def map_geometry(market: MarketMap) -> dict[str, Any]:
@@ -21,8 +20,7 @@ def _r(value: float) -> float:
     return round(float(value), 4)
 
 
-def zones_of(world: World, vx: float, vy: float) -> dict[str, Any]:
-    z = world.config.zones
+def zones_of(z: ZoneConfig, vx: float, vy: float) -> dict[str, Any]:
     speed = float(np.hypot(vx, vy))
     cone = (
         {"radius": _r(z.cone_time * speed), "half_angle": _r(z.cone_half_angle)}
@@ -37,18 +35,18 @@ def zones_of(world: World, vx: float, vy: float) -> dict[str, Any]:
     }
 
 
-def pedestrian_views(world: World) -> list[dict[str, Any]]:
+def pedestrian_views(episode: Episode, statics: Statics) -> list[dict[str, Any]]:
     """Every pedestrian as drawn; built from rounded arrays (this runs 20–30 times a second)."""
-    z = world.config.zones
-    peds = world.state[1:]
+    z = statics.config.zones
+    peds = episode.state[1:]
     speed = np.hypot(peds[:, 2], peds[:, 3])
     rows = np.round(peds, 4).tolist()
-    headings = np.round(world.crowd.heading, 4).tolist()
+    headings = np.round(episode.crowd.heading, 4).tolist()
     cone_radius = np.round(z.cone_time * speed, 4).tolist()
     moving = (speed > z.cone_min_speed).tolist()
-    dwelling = (world.crowd.state == DWELLING).tolist()
+    dwelling = (episode.crowd.state == DWELLING).tolist()
     personal, social, half = _r(z.personal_distance), _r(z.social_distance), _r(z.cone_half_angle)
-    radius = world.config.crowd.radius
+    radius = statics.config.crowd.radius
     return [
         {
             "id": pid,
@@ -67,33 +65,36 @@ def pedestrian_views(world: World) -> list[dict[str, Any]]:
             },
         }
         for pid, (x, y, vx, vy), h, cr, mv, dw in zip(
-            world.crowd.ids.tolist(), rows, headings, cone_radius, moving, dwelling, strict=True
+            episode.crowd.ids.tolist(), rows, headings, cone_radius, moving, dwelling, strict=True
         )
     ]
 
 
-def snapshot(world: World) -> dict[str, Any]:
-    cfg = world.config
-    rx, ry, rvx, rvy = (float(v) for v in world.state[0])
-    if world.robot_move == "C":
+def snapshot(episode: Episode, statics: Statics) -> dict[str, Any]:
+    """JSON-ready state for drawing; reads the episode, never changes it."""
+    cfg = statics.config
+    rx, ry, rvx, rvy = (float(v) for v in episode.state[0])
+    if episode.robot_move == "C":
         rvx = rvy = 0.0
-    pedestrians = pedestrian_views(world)
-    conflict = world.conflict
+    pedestrians = pedestrian_views(episode, statics)
+    conflict = episode.conflict
+    delay = time_delay(episode, statics)
+    mission = mission_cost_now(episode, statics)
     return {
-        "t": _r(world.time),
-        "step": world.steps,
-        "done": world.done,
+        "t": _r(episode.time),
+        "step": episode.steps,
+        "done": episode.ended is not None,
         "robot": {
             "id": -1,
             "x": _r(rx),
             "y": _r(ry),
-            "heading": _r(world.robot_heading),
+            "heading": _r(episode.robot_heading),
             "vx": _r(rvx),
             "vy": _r(rvy),
             "length": cfg.robot.length,
             "width": cfg.robot.width,
-            "path": [[_r(x), _r(y)] for x, y in world.navigator.path],
-            "zones": zones_of(world, rvx, rvy),
+            "path": [[_r(x), _r(y)] for x, y in episode.navigator.path],
+            "zones": zones_of(cfg.zones.robot_zones(), rvx, rvy),
         },
         "pedestrians": pedestrians,
         "conflict": None
@@ -104,17 +105,17 @@ def snapshot(world: World) -> dict[str, Any]:
             "opponents": list(conflict.opponents),
             "principal": conflict.opponents[0] if conflict.opponents else None,
         },
-        "pending": world.pending is not None,
+        "pending": episode.pending is not None,
         "mission": {
             "urgent": cfg.mission.urgent,
-            "clock_s": _r(world.time),
-            "delay_s": _r(world.time_delay()),
-            "cost": _r(world.mission_cost()),
+            "clock_s": _r(episode.time),
+            "delay_s": _r(delay),
+            "cost": _r(mission),
             "time_limit_s": cfg.time_limit_s,
         },
         "costs": {
-            "social": _r(sum(c.max_social for c in world.conflicts)),
-            "mission": _r(world.mission_cost()),
-            "contacts": world.physics.robot_contacts,
+            "social": _r(sum(c.max_social for c in episode.conflicts)),
+            "mission": _r(mission),
+            "contacts": episode.physics.robot_contacts,
         },
     }

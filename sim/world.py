@@ -3,38 +3,32 @@
 ``World(config).reset(seed=…)``, then ``advance()`` until it returns a
 :class:`DecisionRequest` (call ``decide("C"|"D")``) or an :class:`EpisodeEnd`.
 Deterministic for a config, seed and sequence of decisions; one seeded generator.
+The state of a crossing is an :class:`~sim.episode.Episode`; the step, the conflict
+life cycle and the snapshots are functions of it (none imports this module).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from sim import dynamics, conflict_cycle
+from sim import conflict_cycle, dynamics
 from sim.config import WorldConfig
-from sim.conflicts import Game, MicroConflict
 from sim.crowd import DWELLING, LEAVING, WALKING, Crowd, new_crowd
-from sim.features import DecisionRequest, Move
-from sim.market import MarketMap, load_map
-from sim.mission import mission_cost
-from sim.physics import Physics, build_physics
+from sim.episode import Episode, EpisodeEnd, Statics, mission_cost_now, time_delay
+from sim.features import DecisionRequest
+from sim.market import load_map
+from sim.physics import build_physics
 from sim.robot import RobotNavigator
 from sim.snapshots import map_geometry, snapshot
-from sim.statics import MarketGrids, market_grids
+from sim.statics import market_grids
 
 Array = NDArray[np.float64]
 
-
-@dataclass(frozen=True)
-class EpisodeEnd:
-    """The crossing is over: ``outcome`` is "goal" or "timeout"."""
-
-    outcome: str
-    metrics: dict[str, Any]
+__all__ = ["EpisodeEnd", "World", "crowd_states", "states_of"]
 
 
 class World:
@@ -42,88 +36,107 @@ class World:
 
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
-        self.market: MarketMap = load_map(config.map_name)
-        self.grids: MarketGrids = market_grids(self.market, config)
+        market = load_map(config.map_name)
+        self.statics = Statics(config, market, market_grids(market, config))
+        self.market = market
+        self.grids = self.statics.grids
         self.dt = config.dt
-        self._seed: int | None = None
+        self._episode: Episode | None = None
 
     # -- life cycle -----------------------------------------------------------------
 
-    def reset(self, seed: int) -> World:
-        """Start a fresh crossing; everything random is drawn from ``default_rng(seed)``."""
-        self._seed = int(seed)
-        self.rng = np.random.default_rng(self._seed)
-        cfg = self.config
-        self.time = 0.0
-        self.steps = 0
-        self.crowd: Crowd = new_crowd(self.rng, cfg.crowd, len(self.market.shops))
-        start = self.market.robot_start
-        ped_pos = dynamics.initial_positions(self)
-        goal = self.market.robot_goal
+    def reset(self, *, seed: int) -> World:
+        """Start a fresh crossing; everything random is drawn from ``default_rng(seed)``.
+
+        The crowd first walks (and plays its own games) for ``warmup_s`` with the robot
+        held at its start; then the clock is set to 0 and the robot sets off.
+        """
+        rng = np.random.default_rng(int(seed))
+        cfg, market = self.config, self.market
+        crowd = new_crowd(rng, cfg.crowd, len(market.shops))
+        start, goal = market.robot_start, market.robot_goal
         heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
-        self.physics: Physics = build_physics(
-            self.market,
+        physics = build_physics(
+            market,
             start,
             heading,
             (cfg.robot.length, cfg.robot.width),
-            ped_pos,
+            dynamics.initial_positions(self.statics, rng),
             cfg.crowd.radius,
         )
-        self.navigator = RobotNavigator(self.grids.robot, start, goal, cfg.robot)
-        self.robot_heading = heading
-        self.robot_free_length = self.grids.goal_distance_at(start)
-        self.state = self.physics.states()
-        self.crowd_push = np.zeros((0, 2))
-        self.conflict: MicroConflict | None = None
-        self.game: Game | None = None
-        self.robot_move: Move | None = None
-        self.game_ends_at = 0.0
-        self.pending: DecisionRequest | None = None
-        self.conflicts: list[MicroConflict] = []
-        self.decisions: list[Move] = []
-        self.largest_social = 0.0
-        self.ended: EpisodeEnd | None = None
-        self.navigator.replan(self.robot_pos, self.ped_pos)
+        episode = Episode(
+            seed=int(seed),
+            rng=rng,
+            crowd=crowd,
+            physics=physics,
+            navigator=RobotNavigator(self.grids.robot, start, goal, cfg.robot),
+            robot_heading=heading,
+            robot_free_length=self.grids.goal_distance_at(start),
+            state=physics.states(),
+        )
+        self._episode = episode
+        warm_up(episode, self.statics)
+        dynamics.replan(episode)
         return self
 
     @property
-    def seed(self) -> int:
-        if self._seed is None:
+    def episode(self) -> Episode:
+        if self._episode is None:
             raise RuntimeError("call reset(seed=…) first")
-        return self._seed
+        return self._episode
+
+    @property
+    def seed(self) -> int:
+        return self.episode.seed
 
     @property
     def done(self) -> bool:
-        return self.ended is not None
+        return self.episode.ended is not None
+
+    @property
+    def time(self) -> float:
+        return self.episode.time
+
+    @property
+    def steps(self) -> int:
+        return self.episode.steps
+
+    @property
+    def crowd(self) -> Crowd:
+        return self.episode.crowd
+
+    @property
+    def pending(self) -> DecisionRequest | None:
+        return self.episode.pending
 
     @property
     def robot_pos(self) -> Array:
-        return self.state[0, :2]
+        return self.episode.robot_pos
 
     @property
     def ped_pos(self) -> Array:
-        return self.state[1:, :2]
+        return self.episode.ped_pos
 
     @property
     def ped_vel(self) -> Array:
-        return self.state[1:, 2:]
+        return self.episode.ped_vel
 
     def time_delay(self) -> float:
         """Time lost against the robot's free-path schedule (s)."""
-        progress = self.robot_free_length - self.grids.goal_distance_at(tuple(self.robot_pos))
-        return max(0.0, self.time - progress / self.config.robot.cruise_speed)
+        return time_delay(self.episode, self.statics)
 
     def mission_cost(self) -> float:
-        return mission_cost(self.time_delay(), self.config.mission)
+        return mission_cost_now(self.episode, self.statics)
 
     # -- the loop -------------------------------------------------------------------
 
     def advance(self, max_steps: int | None = None) -> DecisionRequest | EpisodeEnd | None:
         """Step until a game needs the robot's move, the episode ends, or max_steps pass."""
-        if self.ended is not None:
-            return self.ended
-        if self.pending is not None:
-            return self.pending
+        episode = self.episode
+        if episode.ended is not None:
+            return episode.ended
+        if episode.pending is not None:
+            return episode.pending
         taken = 0
         while max_steps is None or taken < max_steps:
             event = self._step()
@@ -136,60 +149,86 @@ class World:
         """The robot's move in the pending game; the opponents' drawn moves take effect."""
         if move not in ("C", "D"):
             raise ValueError(f"move must be 'C' or 'D', got {move!r}")
-        if self.pending is None:
+        episode = self.episode
+        if episode.pending is None:
             raise ValueError("no game is waiting for a decision")
-        conflict_cycle.apply_decision(self, move)  # type: ignore[arg-type]
-        self.pending = None
+        conflict_cycle.apply_decision(episode, self.statics, move)  # type: ignore[arg-type]
+        episode.pending = None
 
     def _step(self) -> DecisionRequest | EpisodeEnd | None:
-        event = conflict_cycle.check_games(self)
+        event = conflict_cycle.check_games(self.episode, self.statics)
         if event is not None:
             return event
         end = self._check_end()
         if end is not None:
             return end
-        dynamics.step(self)
+        dynamics.step(self.episode, self.statics)
         return None
 
     def _check_end(self) -> EpisodeEnd | None:
+        episode = self.episode
         goal = np.asarray(self.market.robot_goal)
-        reached = float(np.hypot(*(self.robot_pos - goal))) <= self.config.robot.goal_tolerance
-        if reached or self.time >= self.config.time_limit_s:
-            if self.conflict is not None:
-                conflict_cycle.close_conflict(self)
+        reached = float(np.hypot(*(episode.robot_pos - goal))) <= self.config.robot.goal_tolerance
+        if reached or episode.time >= self.config.time_limit_s:
+            if episode.game is not None and episode.robot_move is not None:
+                conflict_cycle.finish_game(episode, self.statics)
+            conflict_cycle.close_conflict(episode)
             outcome = "goal" if reached else "timeout"
-            self.ended = EpisodeEnd(outcome, self.metrics_for(outcome))
-            return self.ended
+            episode.ended = EpisodeEnd(outcome, self.metrics_for(outcome))
+            return episode.ended
         return None
 
     # -- read-outs ------------------------------------------------------------------
 
     def metrics_for(self, outcome: str = "running") -> dict[str, Any]:
+        episode = self.episode
+        played = episode.played
         return {
             "scenario": self.config.scenario,
-            "seed": self.seed,
+            "seed": episode.seed,
             "outcome": outcome,
-            "mission_time_s": round(self.time, 6),
+            "mission_time_s": round(episode.time, 6),
             "time_delay_s": round(self.time_delay(), 6),
-            "conflicts": len(self.conflicts),
-            "games_per_conflict": [c.games for c in self.conflicts],
-            "social_cost": round(sum(c.max_social for c in self.conflicts), 6),
-            "contacts": self.physics.robot_contacts,
-            "decisions": len(self.decisions),
+            "conflicts": len(episode.conflicts),
+            "games_per_conflict": [c.games for c in episode.conflicts],
+            "social_cost": round(sum(c.max_social for c in episode.conflicts), 6),
+            "social_per_conflict": [round(c.max_social, 6) for c in episode.conflicts],
+            "contacts": episode.physics.robot_contacts,
+            "decisions": len(episode.decisions),
+            "robot_d": sum(m == "D" for m in episode.decisions),
+            "hawk_dove_games": sum(g.hawk_dove for g in played),
+            "flat_c_row_games": sum(g.flat_c_row for g in played),
+            "conflicts_with_hawk_dove": len({g.conflict_index for g in played if g.hawk_dove}),
         }
 
     def metrics(self) -> dict[str, Any]:
-        return self.ended.metrics if self.ended else self.metrics_for()
+        episode = self.episode
+        return episode.ended.metrics if episode.ended else self.metrics_for()
 
     def snapshot(self) -> dict[str, Any]:
         """JSON-ready state for drawing (docs/contracts.md)."""
-        return snapshot(self)
+        return snapshot(self.episode, self.statics)
 
     def map_geometry(self) -> dict[str, Any]:
         return map_geometry(self.market)
 
 
-def states_of(world: World) -> dict[str, int]:
+def warm_up(episode: Episode, statics: Statics) -> None:
+    """The crowd walks and plays for ``warmup_s`` before the robot starts; then the clock is 0."""
+    cfg = statics.config
+    for _ in range(int(round(cfg.warmup_s / cfg.dt))):
+        if episode.steps % dynamics.steps_per(cfg.game.crowd_game_interval, cfg.dt) == 0:
+            conflict_cycle.play_crowd_games(episode, statics)
+        dynamics.step(episode, statics)
+    crowd = episode.crowd
+    shift = episode.time
+    crowd.dwell_until -= shift
+    crowd.yield_until = np.maximum(crowd.yield_until - shift, 0.0)
+    episode.time, episode.steps, episode.started = 0.0, 0, True
+    episode.physics.robot_contacts = 0
+
+
+def crowd_states(world: World) -> dict[str, int]:
     """Counts of pedestrians walking, dwelling and leaving (for tests and displays)."""
     s = world.crowd.state
     return {
@@ -197,3 +236,6 @@ def states_of(world: World) -> dict[str, int]:
         "dwelling": int((s == DWELLING).sum()),
         "leaving": int((s == LEAVING).sum()),
     }
+
+
+states_of = crowd_states  # the old name, kept for the calibration bench

@@ -100,3 +100,35 @@ def intrusion_cost(
         + movement_cone_cost(a_vel, disp_ab, zones)
     )
     return total
+
+
+def entering_share(b_vel: Array, disp_ba: Array, zones: ZoneConfig) -> Array:
+    """Share of an intrusion into a's zones that b pays: entering is an act (DESIGN §2.3).
+
+    ``closing`` is b's own speed toward a (``disp_ba`` points from b to a).  The share
+    grows linearly with it and is 1 from ``full_charge_speed`` on; an agent standing still
+    or moving away pays ``standing_share`` (default 0: "a person can avoid occurring
+    social costs by avoiding to enter the specified zones").
+    """
+    dist = np.hypot(disp_ba[..., 0], disp_ba[..., 1])
+    closing = (b_vel[..., 0] * disp_ba[..., 0] + b_vel[..., 1] * disp_ba[..., 1]) / np.maximum(
+        dist, 1e-9
+    )
+    moving = np.minimum(np.maximum(closing / zones.full_charge_speed, 0.0), 1.0)
+    share: Array = zones.standing_share + (1.0 - zones.standing_share) * moving
+    return share
+
+
+def charged_cost(
+    gap: Array,
+    a_heading: Array | float,
+    a_vel: Array,
+    disp_ab: Array,
+    b_vel: Array,
+    zones: ZoneConfig,
+) -> Array:
+    """What b is charged for its place in a's zones: the intrusion times b's entering share."""
+    cost: Array = intrusion_cost(gap, a_heading, a_vel, disp_ab, zones) * entering_share(
+        b_vel, -disp_ab, zones
+    )
+    return cost

@@ -113,7 +113,7 @@ def simulate(
     overrides = {} if crowd_size is None else {"crowd_size": crowd_size}
     try:
         config = scenario_config(scenario, **overrides)
-        bot = load_operator(operator, seed)
+        bot = load_operator(operator, 0)  # bots draw per run seed: --seed S --runs 1 is run S
     except (ValueError, FileNotFoundError) as exc:
         raise typer.BadParameter(str(exc)) from None
     results, all_rows = [], []

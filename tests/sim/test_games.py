@@ -1,4 +1,4 @@
-"""Payoffs by look-ahead and the conflict rule on hand-built encounters (DESIGN §2.5)."""
+"""Payoffs by look-ahead and the conflict rule on hand-built encounters (DESIGN §2.3, §2.5a)."""
 
 from __future__ import annotations
 
@@ -7,61 +7,95 @@ import pytest
 
 from sim.config import MissionConfig, ZoneConfig
 from sim.conflicts import game_tables
-from sim.lookahead import Scene, pair_dd_social, price_rollouts
+from sim.lookahead import joint_moves, pair_dd_social, price_rollouts, roll_out
 from sim.strategies import nash_p_cooperate, quantal_p_cooperate
+from sim.zones import charged_cost, entering_share
+from tests.sim.scenes import head_on, scene
+
+ZONES = ZoneConfig()
+URGENT = MissionConfig(urgent=True)
 
 
-def head_on(ped_x: float, ped_vx: float = -1.3, extra: list[tuple[float, float]] | None = None):
-    peds = [(ped_x, 0.0), *(extra or [])]
-    vel = [(ped_vx, 0.0)] + [(0.0, 0.0)] * len(extra or [])
-    return Scene(
-        robot_pos=np.zeros(2),
-        robot_heading=0.0,
-        robot_path=np.array([[0.0, 0.0], [10.0, 0.0]]),
-        robot_speed=1.0,
-        robot_half_length=0.455,
-        robot_half_width=0.25,
-        ped_pos=np.array(peds, dtype=float),
-        ped_vel=np.array(vel, dtype=float),
-        ped_intent=np.array(vel, dtype=float),
-        ped_heading=np.full(len(peds), np.pi),
-        ped_radius=0.25,
+def tables(sc, opponents=(0,), td=0.0):
+    costs = price_rollouts(sc, list(opponents), ZONES, tau=1.0, samples=10, substeps=3)
+    robot, own, by_combo = game_tables(costs, td, URGENT, 1.0)
+    return costs, robot, own, by_combo
+
+
+def test_entering_is_charged_by_the_intruders_own_closing_speed():
+    to_a = np.array([[1.0, 0.0]])  # from b to a
+    assert entering_share(np.array([[0.0, 0.0]]), to_a, ZONES)[0] == 0.0  # standing
+    assert entering_share(np.array([[-1.0, 0.0]]), to_a, ZONES)[0] == 0.0  # moving away
+    assert entering_share(np.array([[0.25, 0.0]]), to_a, ZONES)[0] == pytest.approx(0.5)
+    assert entering_share(np.array([[1.3, 0.0]]), to_a, ZONES)[0] == 1.0
+    half = ZoneConfig(standing_share=0.5)
+    assert entering_share(np.array([[0.0, 0.0]]), to_a, half)[0] == pytest.approx(0.5)
+    # b stands 0.3 m from a walking a: the intrusion exists, but b did not enter.
+    gap = np.array([0.3])
+    cost = charged_cost(
+        gap, 0.0, np.array([[1.0, 0.0]]), np.array([[0.8, 0.0]]), np.zeros((1, 2)), ZONES
     )
+    assert cost[0] == 0.0
 
 
-def test_head_on_encounter_is_a_hawk_dove_game():
-    costs = price_rollouts(head_on(3.5), [0], ZoneConfig(), tau=1.0, samples=10)
-    robot, own, _ = game_tables(
-        costs, td=0.0, mission=MissionConfig(urgent=True), pedestrian_weight=1.0
-    )
-    opp = own[0]
-    r = {f"{x}{y}": robot[i, j] for i, x in enumerate("CD") for j, y in enumerate("CD")}
-    o = {f"{x}{y}": opp[i, j] for i, x in enumerate("CD") for j, y in enumerate("CD")}
-    # DD is the worst outcome for both players ...
-    assert r["DD"] == max(r.values()) and o["DD"] == max(o.values())
-    # ... and DC (the robot walks on, the pedestrian yields) is the best for the robot.
-    assert r["DC"] == min(r.values())
-    assert r["DC"] == pytest.approx(0.0)
-    # Stopping costs the robot its urgent mission time: 20 (e^(1/20) − 1) = 1.0254.
-    assert r["CC"] == pytest.approx(1.0254, abs=1e-3)
-    assert o["CC"] == pytest.approx(1.0)  # the pedestrian loses 1 s at w = 1
-    # The anti-coordination structure of Hawk–Dove: each prefers to yield against a hawk.
-    assert r["CD"] < r["DD"] and o["DC"] < o["DD"]
+def test_a_standing_robot_pays_nothing_for_a_pedestrian_who_walks_into_it():
+    costs, robot, _, _ = tables(head_on(1.5))
+    c_rows = [costs.combos.index("C|C"), costs.combos.index("C|D")]
+    assert (costs.robot_social[c_rows] == 0.0).all()
+    # Its C row is flat (RCC = RCD): only the mission cost of the second it stands.
+    assert robot[0, 0] == robot[0, 1] == pytest.approx(20 * np.expm1(1 / 20), abs=1e-9)
+    # The pedestrian who walks on into the standing robot pays for it.
+    _, _, own, _ = tables(head_on(1.5))
+    assert own[0][0, 1] > 1.0
+
+
+def test_head_on_encounter_is_a_hawk_dove_game_and_dd_stops_the_robot():
+    costs, robot, own, _ = tables(head_on(3.5))
+    r, o = robot, own[0]
+    # Robot: against a yielding pedestrian D is best, against a walker C is (RDC < RCC, RCD < RDD).
+    assert r[1, 0] < r[0, 0] and r[0, 1] < r[1, 1]
+    # Pedestrian: the same anti-coordination (OCD < OCC, ODC < ODD).
+    assert o[0, 1] < o[0, 0] and o[1, 0] < o[1, 1]
+    # (D, D) is the worst outcome for the robot.
+    assert r[1, 1] == r.max()
+    # Closer in, (D, D) brings the robot's safety layer to a stop: it loses time.
+    near = price_rollouts(head_on(2.0), [0], ZONES, tau=1.0, samples=10, substeps=3)
+    dd, dc = near.combos.index("D|D"), near.combos.index("D|C")
+    assert near.robot_delay[dd] > 0.5
+    assert near.robot_delay[dd] > near.robot_delay[dc] + 0.2
 
 
 def test_conflict_starts_when_dd_has_social_cost():
-    zones = ZoneConfig()
-    near, far = head_on(3.5), head_on(12.0)
-    assert pair_dd_social(near, np.array([0]), zones, 1.0, 10)[0] > 0
-    assert pair_dd_social(far, np.array([0]), zones, 1.0, 10)[0] == 0
-    # Walking away from each other: nothing to resolve.
-    apart = head_on(-3.0, ped_vx=-1.3)
-    assert pair_dd_social(apart, np.array([0]), zones, 1.0, 10)[0] == 0
+    assert pair_dd_social(head_on(3.5), ZONES, 1.0, 10)[0] > 0
+    assert pair_dd_social(head_on(12.0), ZONES, 1.0, 10)[0] == 0
+    # Walking away from the robot, ahead of it and faster: nothing to resolve.
+    away = scene([(12.0, 10.0)], [1.3], direction=(1.0, 0.0))
+    assert pair_dd_social(away, ZONES, 1.0, 10)[0] == 0
+
+
+def test_pedestrians_walk_around_a_standing_robot():
+    sc = head_on(4.0, lateral=0.1)
+    moves = joint_moves(sc, [], [""], 6.0)
+    out = roll_out(sc, moves, [], ZONES, tau=6.0, samples=60, substeps=2)
+    # Row 0: the robot stands (C) for 6 s.  The walker goes round it and never touches.
+    assert out.ped_into_robot[0, 0] < ZONES.contact_cost
+    assert out.robot_social[0] == 0.0
+
+
+def test_the_safety_layer_stops_the_robot_before_a_standing_shopper():
+    sc = scene([(12.0, 10.0)], [1.3], walking=[False])  # a shopper 2 m ahead, dwelling
+    moves = joint_moves(sc, [], [""], 4.0)
+    out = roll_out(sc, moves, [], ZONES, tau=4.0, samples=40, substeps=3)
+    # Row 1: the robot drives on (D); it stops short of the body instead of pushing it.
+    travelled = 4.0 - out.robot_delay[1]
+    gap = 2.0 - travelled - sc.robot.length / 2 - sc.crowd.radius
+    assert gap >= sc.robot.safety_stop_gap - 0.05
+    assert travelled > 0.5
 
 
 def test_three_player_game_prices_every_combination():
-    scene = head_on(3.5, extra=[(2.0, 1.0)])
-    costs = price_rollouts(scene, [0, 1], ZoneConfig(), tau=1.0, samples=10)
+    sc = scene([(13.5, 10.0), (12.0, 11.0)], [1.3, 1.0])
+    costs = price_rollouts(sc, [0, 1], ZONES, tau=1.0, samples=10, substeps=1)
     assert len(costs.combos) == 2 * 2**2
     assert set(costs.combos) == {f"{r}|{a}{b}" for r in "CD" for a in "CD" for b in "CD"}
     _, own, by_combo = game_tables(costs, 0.0, MissionConfig(), 1.0)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from sim.features import DecisionRequest
@@ -25,14 +27,20 @@ def test_threshold_keeps_going_when_late_or_when_yielding_is_cheap_for_them():
     assert bot.decide(request(td=1.0, ODC=10.0)) == "C"
 
 
-def test_noisy_flips_at_its_rate_and_is_seeded():
-    flips = [Noisy(bot_operator("hawk"), p=0.3, seed=1).decide(request()) for _ in range(1)]
-    assert flips
+def game(run_seed: int, index: int) -> DecisionRequest:
+    return replace(request(), seed=run_seed, decision_index=index)
+
+
+def test_noisy_flips_at_its_rate_and_is_seeded_per_run():
     bot = Noisy(bot_operator("hawk"), p=0.3, seed=1)
-    moves = [bot.decide(request()) for _ in range(2000)]
+    moves = [bot.decide(game(0, k)) for k in range(2000)]
     assert moves.count("C") / len(moves) == pytest.approx(0.3, abs=0.04)
-    again = Noisy(bot_operator("hawk"), p=0.3, seed=1)
-    assert [again.decide(request()) for _ in range(2000)] == moves
+    # A move depends on the run's seed, the game and the bot's parameters only: not on
+    # what the bot decided before (run S of a batch is run S on its own).
+    fresh = Noisy(bot_operator("hawk"), p=0.3, seed=1)
+    assert [fresh.decide(game(0, k)) for k in reversed(range(2000))] == moves[::-1]
+    assert [bot.decide(game(5, k)) for k in range(200)] != moves[:200]
+    assert fresh.decide(game(0, 7)) == fresh.decide(game(0, 7))
 
 
 def test_every_bot_implements_the_protocol():

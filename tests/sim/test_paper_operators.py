@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -113,7 +115,8 @@ def test_lapse_bounds_the_probability_and_moves_follow_it():
         assert profile.lapse / 2 - 1e-12 <= profile.p_defect(f) <= 1 - profile.lapse / 2 + 1e-12
     op = paper_like_operator(0, seed=0, stream=9)
     p = profile.p_defect(features())
-    share = np.mean([op.decide(request()) == "D" for _ in range(4000)])
+    games = [replace(request(), decision_index=k) for k in range(4000)]
+    share = np.mean([op.decide(game) == "D" for game in games])
     assert share == pytest.approx(p, abs=0.03)
 
 

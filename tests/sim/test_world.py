@@ -13,8 +13,8 @@ import pytest
 
 from sim import DecisionRequest, EpisodeEnd, World, bot_operator, replay, run_episode
 from sim.config import scenario_config
-from sim.features import FEATURE_NAMES
 from sim.conflict_cycle import scene_of
+from sim.features import FEATURE_NAMES
 from sim.lookahead import pair_dd_social
 
 QUICK = dict(crowd_size=30, time_limit_s=60.0)
@@ -55,10 +55,10 @@ def test_each_game_opponent_has_a_costly_dd_and_features_follow_table_1():
         event = world.advance()
         if not isinstance(event, DecisionRequest):
             break
-        scene, near = scene_of(world)
+        scene, near = scene_of(world.episode, world.statics)
         local = [int(np.nonzero(world.crowd.ids[near] == pid)[0][0]) for pid in event.opponents]
         zones, game = world.config.zones, world.config.game
-        values = pair_dd_social(scene, np.array(local), zones, game.tau, game.samples)
+        values = pair_dd_social(scene, zones, game.tau, game.samples)[local]
         assert (values > 0).all()
         if event.conflict_index != last_conflict:
             last_conflict, first_game = event.conflict_index, event
