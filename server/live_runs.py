@@ -167,11 +167,11 @@ class LiveRunRegistry:
         self._start_heartbeat()
         return found
 
-    async def release(self, handle: RunHandle, stop: asyncio.Event) -> None:
-        """The connection with ``stop`` ended: unless another connection of this process
-        drives the run now, give the lease up."""
+    async def release(self, handle: RunHandle, stop: asyncio.Event, lease: Lease | None) -> None:
+        """The connection with ``stop``, which took ``lease``, ended: give that lease up.
+        If another connection of this process took the run since, its newer lease stays
+        (the release only matches the generation it names)."""
         handle.release(stop)
-        lease = handle.live.lease
         if handle.attached or lease is None or self._sessions is None:
             return
         with contextlib.suppress(Exception):  # the database is away: the lease goes stale
@@ -223,6 +223,8 @@ class LiveRunRegistry:
                 continue
             for lease in lost:
                 handle = driven[lease][0]
+                if not handle.attached or handle.live.lease != lease:
+                    continue  # released meanwhile, or taken again by this process
                 log.info("run %s was taken over by another process", lease.run_id)
                 handle.stop_driver()
                 if self._handles.get(lease.run_id) is handle:

@@ -79,6 +79,7 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
     run_id = int(seat.run["id"])
     try:
         handle = await registry.handle(run_id, decided_by="bot" if seat.bot else "human")
+        lease = handle.live.lease  # this connection's (study/leases.py)
     except (RunFinished, NotFound):  # finished between the lookup and now
         await websocket.close(CLOSE_CONFLICT, "this run is over")
         return
@@ -104,4 +105,4 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
         )
         await session.serve(stop)
     finally:
-        await registry.release(handle, stop)
+        await registry.release(handle, stop, lease)
