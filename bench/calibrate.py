@@ -71,6 +71,7 @@ def crossing(job: tuple[str, str, int, bool]) -> dict[str, Any]:
     sim_wall = time.perf_counter() - start
     figures = cm.run_figures(event.metrics, rows, config.game.max_games)
     figures.update(scenario=scenario, operator=operator, seed=seed, wall_s=sim_wall)
+    figures["disagreements"] = cm.cross_checks(event.metrics, rows)
     samples: list[tuple[str, int, float, float, float]] = []
     if measure_crowd:
         floor = fd.walkable_polygon(world.market.width, world.market.height, world.market.stalls)
@@ -343,6 +344,21 @@ def report(result: dict[str, Any], markdown: bool) -> str:
     for t in targets:
         mark = {True: "ok  ", False: "MISS", None: "n/a "}[t.ok]
         lines.append(f"{bullet}{mark} {t.scenario} {t.operator}: {t.text}")
+    disagreeing = [r for r in result["runs"] if r.get("disagreements")]
+    lines.append(
+        f"{bullet}the world's own game counts agree with the recorded rows in "
+        f"{len(result['runs']) - len(disagreeing)}/{len(result['runs'])} crossings"
+        + (
+            ": "
+            + "; ".join(
+                f"{r['scenario']} {r['operator']} seed {r['seed']}: "
+                + ", ".join(r["disagreements"])
+                for r in disagreeing[:5]
+            )
+            if disagreeing
+            else ""
+        )
+    )
     load = ", ".join(f"{v:.2f}" for v in result["load_average"])
     lines += [
         "",

@@ -80,6 +80,22 @@ def run_figures(
     return figures
 
 
+def cross_checks(metrics: Mapping[str, Any], rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Where the world's own game counts (if it reports them) differ from the recorded rows'."""
+    counts = {
+        "decisions": len(rows),
+        "robot_d": sum(r["label"] == "D" for r in rows),
+        "hawk_dove_games": sum(hawk_dove_shaped(r) for r in rows),
+        "flat_c_row_games": sum(flat_c_row(r) for r in rows),
+        "conflicts_with_hawk_dove": len({r["conflict_index"] for r in rows if hawk_dove_shaped(r)}),
+    }
+    return [
+        f"{key}: world {metrics[key]}, rows {mine}"
+        for key, mine in counts.items()
+        if key in metrics and int(metrics[key]) != mine
+    ]
+
+
 MEDIAN_FIGURES = (
     "mission_time",
     "time_delay",

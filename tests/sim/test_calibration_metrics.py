@@ -107,6 +107,15 @@ def test_medians_over_seeds_skip_runs_without_a_figure() -> None:
     assert s["hd_games"] is None  # no game anywhere
 
 
+def test_cross_checks_name_what_the_world_counts_differently() -> None:
+    rows = [game(0, 5, 8, 1, 100, "D"), game(0, 5, 5, 6, 9, "C"), game(1, 5, 8, 1, 100, "D")]
+    agreeing = {"decisions": 3, "robot_d": 2, "hawk_dove_games": 2, "flat_c_row_games": 1}
+    assert cm.cross_checks(metrics(**agreeing, conflicts_with_hawk_dove=2), rows) == []
+    assert cm.cross_checks(metrics(), rows) == []  # a world that does not count them
+    off = cm.cross_checks(metrics(**agreeing, conflicts_with_hawk_dove=1), rows)
+    assert off == ["conflicts_with_hawk_dove: world 1, rows 2"]
+
+
 def summary(**kw: Any) -> dict[str, Any]:
     base: dict[str, Any] = dict.fromkeys(cm.MEDIAN_FIGURES, 0.0)
     base.update(runs=10, goal=10, contacts_total=0)
@@ -195,6 +204,7 @@ def test_one_real_crossing_gives_every_figure_and_crowd_samples() -> None:
     assert f["scenario"] == "a" and f["operator"] == "hawk" and f["seed"] == 0
     assert set(cm.MEDIAN_FIGURES) <= set(f)
     assert f["d_moves"] in (None, 1.0)  # a hawk only plays D
+    assert f["disagreements"] == []  # the rows say what the world counted
     samples = result["crowd_samples"]
     assert samples, "the crowd passed through no measurement area"
     areas = {s[0] for s in samples}
