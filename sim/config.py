@@ -59,12 +59,12 @@ class GameConfig:
     max_opponents: int = 3  # n - 1 at most; 2^(n-1) roll-outs per robot move
     max_games: int = 8  # the paper saw 2–8 games; a conflict unresolved after 8 is closed
     nd_radius: float = 3.0  # m, the d of Nd
-    detection_interval: float = 0.1  # s between conflict checks
+    detection_interval: float = 0.2  # s between checks for a new conflict
     detection_radius: float = 4.0  # m, pedestrians farther from the robot are never opponents
     crowd_game_interval: float = 0.5  # s between checks for pedestrian-pedestrian games
     crowd_game_radius: float = 2.5  # m
     first_game_after_s: float = 1.0  # s; the robot starts moving and sensing at t = 0
-    rollout_substeps: int = 3  # integration steps per look-ahead sample when pricing a game
+    rollout_substeps: int = 1  # integration steps per look-ahead sample when pricing a game
 
 
 @dataclass(frozen=True)
@@ -122,9 +122,10 @@ class RobotConfig:
     lookahead: float = 0.75  # m, path-following carrot distance
     goal_tolerance: float = 0.5  # m
     dweller_cell_cost: float = 12.0  # extra cost of cells next to a dwelling shopper (an obstacle)
+    dweller_cell_radius: float = 0.9  # m around a dwelling shopper that costs extra
     safety_stop_gap: float = 0.25  # m; the safety layer stops the robot at this gap ahead
     safety_slow_gap: float = 1.5  # m; below this gap ahead the robot slows down linearly
-    safety_margin: float = 0.2  # m beside the robot's width that counts as "in its way"
+    safety_margin: float = 0.05  # m beside the robot's width that counts as "in its way"
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from sim.zones import box_circle_distance, charged_cost
 
 Array = NDArray[np.float64]
 SCENE_RADIUS = 8.0  # m: pedestrians farther from the robot do not enter a look-ahead
+DETECTION_MARGIN = 2.0  # m beyond the detection radius whose walkers still steer the (D, D) test
 AHEAD_HALF_ANGLE_DEG = 100.0  # opponents are within this angle of the robot's heading
 PEDESTRIAN_MISSION_WEIGHT = 1.0  # cost per s of delay of a pedestrian's (non-urgent) mission
 
@@ -50,7 +51,8 @@ def check_games(episode: Episode, statics: Statics) -> DecisionRequest | None:
         play_crowd_games(episode, statics)
     detect = episode.steps % steps_per(cfg.game.detection_interval, cfg.dt) == 0
     if episode.game is not None:
-        if detect:
+        # What the robot pays is sampled as the look-ahead samples it (tau / samples).
+        if episode.steps % steps_per(cfg.game.tau / cfg.game.samples, cfg.dt) == 0:
             track_social_cost(episode, statics)
         if episode.time + 1e-9 < episode.game_ends_at:
             return None
@@ -65,9 +67,11 @@ def check_games(episode: Episode, statics: Statics) -> DecisionRequest | None:
     return start_game(episode, statics)
 
 
-def scene_of(episode: Episode, statics: Statics) -> tuple[Scene, NDArray[np.int64]]:
-    """The look-ahead's view: the robot and the pedestrians near it, copied."""
-    near = np.nonzero(np.hypot(*(episode.ped_pos - episode.robot_pos).T) < SCENE_RADIUS)[0]
+def scene_of(
+    episode: Episode, statics: Statics, radius: float = SCENE_RADIUS
+) -> tuple[Scene, NDArray[np.int64]]:
+    """The look-ahead's view: the robot and the pedestrians within ``radius`` m, copied."""
+    near = np.nonzero(np.hypot(*(episode.ped_pos - episode.robot_pos).T) < radius)[0]
     cfg, crowd = statics.config, episode.crowd
     grids = statics.grids
     scene = Scene(
@@ -99,7 +103,7 @@ def conflict_candidates(episode: Episode, statics: Statics) -> list[int]:
     behind the robot.
     """
     cfg = statics.config
-    scene, near = scene_of(episode, statics)
+    scene, near = scene_of(episode, statics, cfg.game.detection_radius + DETECTION_MARGIN)
     if scene.size == 0:
         return []
     disp = scene.ped_pos - scene.robot_pos

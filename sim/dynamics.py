@@ -21,7 +21,7 @@ from sim.steering import (
 
 Array = NDArray[np.float64]
 ROBOT_CLEARANCE = 2.0  # m: nobody starts closer than this to the robot
-AVOIDANCE_EVERY = 2  # steps between avoidance-force updates (15 Hz is plenty for walking)
+AVOIDANCE_EVERY = 3  # steps between avoidance-force updates (10 Hz, the look-ahead's sample rate)
 PLANNING_RADIUS = 6.0  # m: pedestrians farther away do not change the robot's plan
 
 

@@ -31,6 +31,7 @@ from sim.zones import box_circle_distance, charged_cost, circle_distance
 
 Array = NDArray[np.float64]
 MOVING_SPEED = 0.05  # m/s; slower agents keep their last heading
+DETECTION_COARSENING = 2  # the (D, D) test of conflict start/resolve samples every 2nd point
 
 
 @dataclass(frozen=True)
@@ -188,8 +189,9 @@ def roll_out(
     )
     start = p_pos.copy()
     t = 0.0
+    push = np.zeros_like(p_pos)
     for _ in range(samples):
-        for _ in range(substeps):
+        for sub in range(substeps):
             yielding = moves.yield_left > t + 1e-9
             factor = np.where(yielding, moves.factor, 1.0)
             aside = np.where(yielding[..., None], moves.aside, 0.0)
@@ -206,9 +208,10 @@ def roll_out(
                 scene.ped_pref_speed,
                 scene.ped_walking,
             )
-            push = pedestrian_push(p_pos, desired, p_vel, crowd.radius, crowd) + robot_push(
-                p_pos, desired, r_pos, r_vel, robot_radius, crowd.radius, horizon, crowd
-            )
+            if sub == 0:  # avoidance is updated once per sample, as the world does (10 Hz)
+                push = pedestrian_push(p_pos, desired, p_vel, crowd.radius, crowd) + robot_push(
+                    p_pos, desired, r_pos, r_vel, robot_radius, crowd.radius, horizon, crowd
+                )
             target = crowd_targets(desired, factor, aside, push, crowd)
             p_vel = relaxed_velocities(p_vel, target, scene.ped_walking, dt, crowd)
             p_pos = p_pos + p_vel * dt
@@ -292,6 +295,7 @@ def pair_dd_social(scene: Scene, zones: ZoneConfig, tau: float, samples: int) ->
     if scene.size == 0:
         return np.zeros(0)
     moves = joint_moves(scene, [], [""], tau)
+    samples = max(1, samples // DETECTION_COARSENING)
     dd = JointMoves(
         moves.robot_d[1:],
         moves.factor[1:],

@@ -44,12 +44,11 @@ class RobotNavigator:
         """
         costs = np.zeros(self.grid.shape)
         dwellers = np.zeros((0, 2)) if dweller_pos is None else dweller_pos
-        self._mark(costs, ped_pos, self.config.crowd_cell_cost)
-        self._mark(costs, dwellers, self.config.dweller_cell_cost)
+        self._mark(costs, ped_pos, self.config.crowd_cell_cost, self.config.crowd_cell_radius)
+        self._mark(costs, dwellers, self.config.dweller_cell_cost, self.config.dweller_cell_radius)
         return costs
 
-    def _mark(self, costs: Array, positions: Array, cost: float) -> None:
-        r = self.config.crowd_cell_radius
+    def _mark(self, costs: Array, positions: Array, cost: float, r: float) -> None:
         res = self.grid.resolution
         reach = int(math.ceil(r / res))
         for x, y in positions:

@@ -68,6 +68,28 @@ def closest_approach(
     return direction, gap, t_star
 
 
+def pair_push(
+    rel: Array, rel_vel: Array, vel_i: Array, radius: float, config: CrowdConfig
+) -> Array:
+    """The avoidance push on i from j, for any shape of pairs (``rel`` from j to i)."""
+    direction, gap, t_star = closest_approach(rel, rel_vel, config.anticipation_time, 2 * radius)
+    ahead = -(rel[..., 0] * vel_i[..., 0] + rel[..., 1] * vel_i[..., 1]) > 0
+    weight = np.where(
+        gap < config.avoidance_range,
+        np.exp(-np.maximum(gap, 0.0) / PUSH_DECAY)
+        * np.exp(-t_star / config.anticipation_time)
+        * (0.6 + 0.4 * ahead),
+        0.0,
+    )
+    push: Array = config.avoidance_strength * weight[..., None] * direction
+    return push
+
+
+def interaction_reach(config: CrowdConfig, radius: float) -> float:
+    """Centre distance beyond which two pedestrians cannot push each other within the horizon."""
+    return 2 * radius + config.avoidance_range + 2 * config.speed_max * config.anticipation_time
+
+
 def pedestrian_push(
     pos: Array, intended: Array, vel: Array, radius: float, config: CrowdConfig
 ) -> Array:
@@ -76,27 +98,29 @@ def pedestrian_push(
     Pedestrian i avoids where j will be at their closest approach, predicted from i's
     route velocity and j's velocity (up to ``anticipation_time``); stronger toward those
     ahead.  Two walking head-on turn to opposite sides instead of pushing each other.
+    Batched (one row per roll-out) it works on all pairs; for the world's one crowd it
+    works on the pairs within reach only (the same formula, ``pair_push``).
     """
     n = pos.shape[-2]
     if n < 2:
         return np.zeros_like(pos)
-    rel = pos[..., :, None, :] - pos[..., None, :, :]  # from j to i
-    dist_now = np.hypot(rel[..., 0], rel[..., 1])
-    near = (dist_now - 2 * radius < config.avoidance_range + 1.3 * config.anticipation_time) & (
-        dist_now > 0.0
-    )
-    rel_vel = intended[..., :, None, :] - vel[..., None, :, :]
-    direction, gap, t_star = closest_approach(rel, rel_vel, config.anticipation_time, 2 * radius)
-    ahead = -(rel[..., 0] * vel[..., :, None, 0] + rel[..., 1] * vel[..., :, None, 1]) > 0
-    weight = np.where(
-        near & (gap < config.avoidance_range),
-        np.exp(-np.maximum(gap, 0.0) / PUSH_DECAY)
-        * np.exp(-t_star / config.anticipation_time)
-        * (0.6 + 0.4 * ahead),
-        0.0,
-    )
-    push: Array = config.avoidance_strength * (weight[..., None] * direction).sum(axis=-2)
-    return push
+    if pos.ndim > 2:
+        rel = pos[..., :, None, :] - pos[..., None, :, :]
+        rel_vel = intended[..., :, None, :] - vel[..., None, :, :]
+        vel_i = np.broadcast_to(vel[..., :, None, :], rel.shape)
+        pushes = pair_push(rel, rel_vel, vel_i, radius, config)
+        eye = np.eye(n, dtype=bool)
+        pushes[..., eye, :] = 0.0
+        total: Array = pushes.sum(axis=-2)
+        return total
+    d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
+    reach = interaction_reach(config, radius)
+    ii, jj = np.nonzero((d2 < reach * reach) & ~np.eye(n, dtype=bool))
+    pushes = pair_push(pos[ii] - pos[jj], intended[ii] - vel[jj], vel[ii], radius, config)
+    result = np.zeros_like(pos)
+    result[:, 0] = np.bincount(ii, weights=pushes[:, 0], minlength=n)
+    result[:, 1] = np.bincount(ii, weights=pushes[:, 1], minlength=n)
+    return result
 
 
 def robot_push(

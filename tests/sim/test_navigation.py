@@ -229,14 +229,16 @@ def _repair_vs_fresh(seed: int, pedestrian_on_path: bool) -> tuple[int, int]:
 
 
 def test_repair_expands_far_fewer_vertices_than_a_fresh_search() -> None:
-    repaired, fresh = map(sum, zip(*(_repair_vs_fresh(3000 + s, False) for s in range(30)),
-                                   strict=True))
+    repaired, fresh = map(
+        sum, zip(*(_repair_vs_fresh(3000 + s, False) for s in range(30)), strict=True)
+    )
     assert fresh > 3000
     assert repaired < 0.25 * fresh, (repaired, fresh)  # measured ~9 %
     # The worst small change, a pedestrian right on the plan next to the robot on a
     # maze-like 40 x 30 grid, still saves most of the work (measured ~30 %).
-    repaired, fresh = map(sum, zip(*(_repair_vs_fresh(2000 + s, True) for s in range(20)),
-                                   strict=True))
+    repaired, fresh = map(
+        sum, zip(*(_repair_vs_fresh(2000 + s, True) for s in range(20)), strict=True)
+    )
     assert fresh > 3000
     assert repaired < 0.5 * fresh, (repaired, fresh)
 
