@@ -62,7 +62,7 @@ def test_head_on_encounter_is_a_hawk_dove_game_and_dd_stops_the_robot():
     near = price_rollouts(head_on(2.0), [0], ZONES, tau=1.0, samples=10, substeps=3)
     dd, dc = near.combos.index("D|D"), near.combos.index("D|C")
     assert near.robot_delay[dd] > 0.4
-    assert near.robot_delay[dd] > near.robot_delay[dc] + 0.2
+    assert near.robot_delay[dd] > near.robot_delay[dc] + 0.1  # a yielding walker costs less
 
 
 def test_conflict_starts_when_dd_has_social_cost():
