@@ -52,7 +52,7 @@ _STALE_S = 1e-3  # s; a scene older than the prompt by more than this is not the
 class PerceptualModel:
     """The population the participants are drawn from (defaults tuned in docs/reproduce.md)."""
 
-    assertiveness: tuple[float, float] = (-2.2, 1.0)  # normal mean, sd
+    assertiveness: tuple[float, float] = (-3.0, 1.0)  # normal mean, sd
     impatience: tuple[float, float] = (4.0, 0.4)  # log-normal median, sigma
     urgency: tuple[float, float] = (0.8, 0.5)  # log-normal median, sigma
     cautions: tuple[tuple[str, float], ...] = (
