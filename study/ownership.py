@@ -24,6 +24,7 @@ __all__ = [
     "remove_collaborator",
     "studies_for",
     "study_for_user",
+    "study_owner",
 ]
 
 
@@ -56,6 +57,11 @@ def study_for_user(session: Session, *, study_id: int, user: User) -> Study:
     if not can_access_study(session, user=user, study=study):
         raise Forbidden("this study is not yours, nor shared with you")
     return study
+
+
+def study_owner(session: Session, *, study: Study) -> User | None:
+    """The study's owner, or None (a study only admins see)."""
+    return None if study.owner_id is None else session.get(User, study.owner_id)
 
 
 def collaborators(session: Session, *, study_id: int) -> list[User]:

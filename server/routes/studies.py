@@ -26,7 +26,13 @@ from server.settings import Settings
 from study.conditions import set_condition
 from study.models import Study, User
 from study.open_links import close_open_link, create_open_link, release_label
-from study.ownership import add_collaborator, collaborators, remove_collaborator, studies_for
+from study.ownership import (
+    add_collaborator,
+    collaborators,
+    remove_collaborator,
+    studies_for,
+    study_owner,
+)
 from study.participants import MAX_LABEL_LENGTH, participant_counts, set_participant_cap
 from study.study_edits import update_study
 
@@ -262,7 +268,7 @@ def user_summary(user: User) -> dict[str, Any]:
 @router.get("/{study_id}/collaborators")
 def list_collaborators(record: StudyDep, session: SessionDep) -> dict[str, Any]:
     """The owner and the users the study is shared with."""
-    owner = session.get(User, record.owner_id) if record.owner_id is not None else None
+    owner = study_owner(session, study=record)
     shared = collaborators(session, study_id=record.id)
     return {
         "owner": None if owner is None else user_summary(owner),
