@@ -80,7 +80,7 @@ class CrowdConfig:
     dwell_min: float = 5.0  # s
     dwell_max: float = 30.0  # s
     shops_per_visit_max: int = 4  # shops visited before leaving through a gate
-    avoidance_range: float = 1.2  # m, social-force interaction range
+    avoidance_range: float = 0.6  # m of predicted gap within which pedestrians avoid each other
     avoidance_strength: float = 1.6  # m/s^2 at contact
     robot_avoidance_strength: float = 6.0  # m/s^2 at contact; pedestrians see the robot
     robot_avoidance_decay: float = (
@@ -91,7 +91,7 @@ class CrowdConfig:
     defiant_anticipation: float = 1.5  # s; the same while playing D against the robot
     yield_speed_factor: float = 0.3  # share of its speed a pedestrian keeps while giving way
     step_aside_speed: float = 0.6  # m/s sideways, away from the robot's line, while giving way
-    crowd_yield_factor: float = 0.8  # share of its speed kept when yielding to a pedestrian
+    crowd_yield_factor: float = 0.85  # share of its speed kept when yielding to a pedestrian
     noise: float = 0.15  # m/s, bounded rationality in steering
     relaxation_time: float = 0.4  # s, how fast velocity follows the desired one
     # Strategy mix for games (weights; normalised when drawn).

@@ -99,6 +99,25 @@ def flow_directions(dist: Array) -> NDArray[np.float32]:
     return direction
 
 
+def smoothed(direction: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Directions averaged over 3 x 3 cells and renormalised.
+
+    The grid's eight move directions would make a walker zigzag between 0° and 45°
+    cells (and lose about a tenth of its speed re-aiming); the average points along the
+    route.
+    """
+    total = np.zeros_like(direction)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            total += np.stack([_shifted(direction[..., k], di, dj, 0.0) for k in (0, 1)], -1)
+    norm = np.hypot(total[..., 0], total[..., 1])
+    moving = np.hypot(direction[..., 0], direction[..., 1]) > 0
+    result = np.where(
+        (moving & (norm > 1e-6))[..., None], total / np.maximum(norm, 1e-6)[..., None], direction
+    )
+    return result.astype(np.float32)
+
+
 @lru_cache(maxsize=8)
 def cached_flows(
     key: tuple[object, ...],
@@ -110,7 +129,7 @@ def cached_flows(
     """Distance fields and flow directions, computed once per (map, grid, goals) per process."""
     blocked = np.frombuffer(blocked_bytes, dtype=np.bool_).reshape(shape)
     dist = distance_fields(blocked, list(goals), resolution)
-    flows = np.stack([flow_directions(d) for d in dist])
+    flows = np.stack([smoothed(flow_directions(d)) for d in dist])
     dist.setflags(write=False)
     flows.setflags(write=False)
     return dist, flows
