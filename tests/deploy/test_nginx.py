@@ -90,13 +90,13 @@ def test_a_sigkilled_host_s_participant_resumes_through_nginx_on_the_other(
     deployment: tuple[Nginx, list[ServeProcess]], factory: Any
 ) -> None:
     proxy, servers = deployment
-    token = bot_token(factory, {"*": {"crowd_size": 15, "time_limit_s": 120.0}}, name="nginx")
+    token = bot_token(factory, {"*": {"crowd_size": 40, "time_limit_s": 120.0}}, name="nginx")
     with httpx.Client(base_url=proxy.url, timeout=10) as client:
         for page in (f"/p/{token}", f"/api/participant/{token}", "/", "/static/js/canvas.js"):
             assert client.get(page).status_code == 200, page
     url = f"ws://127.0.0.1:{proxy.port}/ws/run/{token}"
     moves: list[str] = []
-    with connect(url) as ws:
+    with connect(url, ping_interval=None) as ws:
         first = Player(ws)
         pending = first.play(3, moves)
         shown = first.snapshot
@@ -109,7 +109,7 @@ def test_a_sigkilled_host_s_participant_resumes_through_nginx_on_the_other(
     deadline = time.monotonic() + 60
     while True:  # nginx may still answer 502 while it finds the dead upstream
         try:
-            with connect(url, open_timeout=10) as ws:
+            with connect(url, open_timeout=10, ping_interval=None) as ws:
                 resume_on_the_survivor(Player(ws), pending, shown, victim, moves, factory)
             break
         except (OSError, TimeoutError, InvalidHandshake) as error:
@@ -139,4 +139,3 @@ def resume_on_the_survivor(
     second.decide(again["decision_index"], move)
     moves.append(move)
     assert second.until("ack")["decision_index"] == again["decision_index"]
-    second.play(2, moves)

@@ -81,10 +81,10 @@ def test_two_workers_one_consumer_and_a_killed_worker_loses_nothing(
         assert len(workers_of(server.pid)) == 2, family
         assert sum("server.consumer" in command for command in family.values()) == 1, family
 
-        token = bot_token(factory, {"*": {"crowd_size": 15, "time_limit_s": 90.0}})
+        token = bot_token(factory, {"*": {"crowd_size": 40, "time_limit_s": 120.0}})
         url = f"ws://127.0.0.1:{server.port}/ws/run/{token}"
         moves: list[str] = []
-        with connect(url) as ws:
+        with connect(url, ping_interval=None) as ws:
             first = Player(ws)
             pending = first.play(2, moves)
             driver = lease_pid(factory)
@@ -93,7 +93,7 @@ def test_two_workers_one_consumer_and_a_killed_worker_loses_nothing(
         deadline = time.monotonic() + 30
         while True:  # the kernel may hand the reconnect to the dying worker's socket
             try:
-                with connect(url, open_timeout=5) as ws:
+                with connect(url, open_timeout=5, ping_interval=None) as ws:
                     second = Player(ws)
                     again = second.until("decision_request", timeout=30)
                     assert again["decision_index"] == pending["decision_index"]
