@@ -58,7 +58,10 @@ def _payoff(name: str) -> Column:
     who = "robot" if name[0] == "R" else "principal opponent"
     meaning = (
         f"The {who}'s cost of the current game when the robot plays {name[1]} and the "
-        f"principal opponent plays {name[2]} (hidden from human operators)."
+        f"principal opponent plays {name[2]}: the largest social cost it is charged over the "
+        "game's 1 s look-ahead (whoever enters another's zones pays, in proportion to its own "
+        "closing speed, so a player standing still pays nothing) plus the mission cost of the "
+        "time it loses (hidden from human operators)."
     )
     return Column(name, "feature", "float", COST, meaning)
 
@@ -91,8 +94,8 @@ _OTHER_COLUMNS = (
         "feature",
         "float",
         COST,
-        "The largest social cost the robot incurred in any earlier micro-conflict of this "
-        "run (0 in the first).",
+        "The largest social cost the robot was charged while playing the games of any "
+        "earlier micro-conflict of this run (0 in the first).",
     ),
     Column(
         "td",
