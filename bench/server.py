@@ -170,8 +170,22 @@ async def play(
         for i, token in enumerate(tokens)
     ]
     started = time.perf_counter()
-    stats = await asyncio.gather(*(bot.play() for bot in bots))
-    return list(stats), time.perf_counter() - started
+    outcomes = await asyncio.gather(
+        *(arrive(bot, i * ARRIVAL_GAP_S) for i, bot in enumerate(bots)), return_exceptions=True
+    )
+    stats = [o for o in outcomes if isinstance(o, BotStats)]
+    failed = [o for o in outcomes if not isinstance(o, BotStats)]
+    if failed:
+        print(f"  {len(failed)} of {len(bots)} bots failed, e.g. {failed[0]!r}")
+    return stats, time.perf_counter() - started
+
+
+ARRIVAL_GAP_S = 0.02  # participants arrive 20 ms apart (100 in 2 s), not in the same instant
+
+
+async def arrive(bot: BotParticipant, delay_s: float) -> BotStats:
+    await asyncio.sleep(delay_s)
+    return await bot.play()
 
 
 def report(label: str, stats: list[BotStats], wall_s: float, hz: float, verbose: bool) -> float:
