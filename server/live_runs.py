@@ -132,6 +132,7 @@ class LiveRunRegistry:
         self._opening: dict[int, asyncio.Lock] = {}
         self._simulation_threads = simulation_threads
         self._limiter: anyio.CapacityLimiter | None = None
+        self._opener: anyio.CapacityLimiter | None = None
         self._heartbeat: asyncio.Task[None] | None = None
 
     @property
@@ -142,6 +143,15 @@ class LiveRunRegistry:
         if self._limiter is None:  # made lazily: a limiter belongs to the running loop
             self._limiter = anyio.CapacityLimiter(self._simulation_threads)
         return self._limiter
+
+    @property
+    def opening_limiter(self) -> anyio.CapacityLimiter:
+        """One run is opened (built, warmed up or replayed: up to seconds of CPU) at a time.
+        In anyio's shared pool, a crowd of participants starting together took every
+        thread, and plain HTTP requests (consent, state) timed out behind them."""
+        if self._opener is None:
+            self._opener = anyio.CapacityLimiter(1)
+        return self._opener
 
     def __len__(self) -> int:
         return len(self._handles)
@@ -158,7 +168,9 @@ class LiveRunRegistry:
                 del self._handles[run_id]
                 found = None
             if found is None:
-                live = await anyio.to_thread.run_sync(self._open_run, run_id)
+                live = await anyio.to_thread.run_sync(
+                    self._open_run, run_id, limiter=self.opening_limiter
+                )
                 found = RunHandle(run_id=run_id, live=live, decided_by=decided_by)
                 self._handles[run_id] = found
             found.live.lease = lease
