@@ -109,7 +109,8 @@ def smoothed(direction: NDArray[np.float32]) -> NDArray[np.float32]:
     total = np.zeros_like(direction)
     for di in (-1, 0, 1):
         for dj in (-1, 0, 1):
-            total += np.stack([_shifted(direction[..., k], di, dj, 0.0) for k in (0, 1)], -1)
+            shifted = [_shifted(direction[..., k].astype(np.float64), di, dj, 0.0) for k in (0, 1)]
+            total += np.stack(shifted, -1).astype(np.float32)
     norm = np.hypot(total[..., 0], total[..., 1])
     moving = np.hypot(direction[..., 0], direction[..., 1]) > 0
     result = np.where(

@@ -27,9 +27,10 @@ Prompt = tuple[DecisionRequest, dict[str, Any]]
 def prompts() -> list[Prompt]:
     """Real prompts (request and the snapshot the page draws) from crossings of b and c."""
     out: list[Prompt] = []
-    for scenario, seed in (("b", 11), ("c", 12)):
+    for scenario, seed in (("b", 11), ("c", 12), ("c", 13)):
         world = World(scenario_config(scenario)).reset(seed=seed)
-        while len(out) < 20 * (1 + (scenario == "c")):
+        taken = len(out)
+        while len(out) < taken + 20:
             event = world.advance()
             if not isinstance(event, DecisionRequest):
                 break
