@@ -21,8 +21,9 @@ from server.settings import Settings
 from study.models import Decision
 from tests.server.databases import BACKENDS, fresh_database
 
-# Short runs that still meet pedestrians early: few of them, a short time limit.
-SHORT_RUNS = {"*": {"crowd_size": 8, "time_limit_s": 25.0}}
+# Short runs that still meet pedestrians early: a moderate crowd (fewer leave some seeds
+# without a single game once the crowd warms up for 10 s), a short time limit.
+SHORT_RUNS = {"*": {"crowd_size": 40, "time_limit_s": 30.0}}
 
 
 @pytest.fixture(params=BACKENDS)

@@ -9,7 +9,7 @@ from sim.operators import bot_operator
 from study import LiveRun, create_participants, create_study, current_run, get_participant
 
 # Short crossings that still meet pedestrians: a few of them, a short time limit.
-SHORT_RUNS = {"*": {"crowd_size": 8, "time_limit_s": 25.0}}
+SHORT_RUNS = {"*": {"crowd_size": 40, "time_limit_s": 30.0}}
 
 
 def record_bot_study(
