@@ -113,8 +113,8 @@ def test_an_admin_trains_activates_and_deploys_a_model(workbench: LiveServer, pa
 
     page.click("#job-rows tr a")
     page.wait_for_selector("#figures img")
-    page.wait_for_function(
-        "[...document.querySelectorAll('#figures img')]"
+    page.wait_for_function(  # a function, not a bare string: the pages' CSP forbids eval
+        "() => [...document.querySelectorAll('#figures img')]"
         ".every(i => i.complete && i.naturalWidth > 0)"
     )
     names = page.eval_on_selector_all("#figures img", "imgs => imgs.map(i => i.alt)")
@@ -130,7 +130,7 @@ def test_an_admin_trains_activates_and_deploys_a_model(workbench: LiveServer, pa
     page.select_option("#condition-decider", "model")
     page.click("#condition-save")
     page.wait_for_function(
-        "document.getElementById('condition-text').textContent.includes('decides by itself')"
+        "() => document.getElementById('condition-text').textContent.includes('decides by itself')"
     )
 
     with sessions() as session:
