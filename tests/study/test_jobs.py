@@ -33,7 +33,7 @@ from study.model_registry import activate_model, active_model, list_models
 from study.models import Job
 from study.queue import JobQueue, QueueConfig, make_huey, queue_kind
 from tests.databases import throwaway_postgres
-from tests.study.recorded import record_bot_study
+from tests.study.recorded import SHORT_RUNS, record_bot_study
 
 TINY_RF = {"learner": "rf", "cv_folds": 3, "figures": False}
 GENERATION = re.compile(r"(\d+)/(\d+)")
@@ -314,7 +314,7 @@ def test_train_score_simulate_agreement_on_data_recorded_by_bots(
     )
     rows = {(row["source"], row["scenario"]): row for row in simulated["table"]}
     assert set(rows) == {("model", "a"), ("model", "d"), ("bot", "a"), ("bot", "d")}
-    assert simulated["overrides"]["a"] == {"crowd_size": 8, "time_limit_s": 25.0}
+    assert simulated["overrides"]["a"] == SHORT_RUNS["*"]
     seeds = [r["seed"] for r in simulated["runs"]]
     assert len(set(seeds)) == len(seeds) == 4
     for (source, _), row in rows.items():
@@ -323,7 +323,7 @@ def test_train_score_simulate_agreement_on_data_recorded_by_bots(
             assert row[figure]["mean"] is not None and row[figure]["mean"] >= 0.0
         assert row["games_per_conflict"]["n_conflicts"] >= 1
         assert 0.0 <= row["cooperation_rate"] <= 1.0
-        assert row["mission_time_s"]["mean"] <= 25.0 + 1e-6
+        assert row["mission_time_s"]["mean"] <= SHORT_RUNS["*"]["time_limit_s"] + 1e-6
 
     agreed = run("agreement", {"model_id": model_id, "dataset": dataset})
     assert agreed["replay"] == {
