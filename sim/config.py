@@ -106,6 +106,10 @@ class CrowdConfig:
     rationality: float = 0.5  # 1/cost, logit lambda of quantal response
     dove_prior: float = 0.7  # prior belief that the robot gives way
     robot_status: float = 0.4  # the robot's perceived social status in [0, 1]
+    # Nobody waits for ever: after this many games in a row of one conflict in which both
+    # the pedestrian and the robot gave way, the pedestrian walks on (D) in the next one,
+    # whatever its strategy (0: no limit).
+    patience_games: int = 2
 
 
 @dataclass(frozen=True)

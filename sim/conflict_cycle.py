@@ -216,6 +216,8 @@ def draw_opponent_move(
 ) -> str:
     crowd, cfg = episode.crowd, statics.config.crowd
     draw = float(episode.rng.random())  # drawn for every strategy, so draws never depend on it
+    if cfg.patience_games and conflict.mutual_yields.get(pid, 0) >= cfg.patience_games:
+        return "D"  # after giving way to a robot that gave way too, it walks on
     belief = fictitious_belief(
         conflict.robot_c.get(pid, 0), conflict.robot_d.get(pid, 0), cfg.dove_prior
     )
@@ -271,6 +273,9 @@ def finish_game(episode: Episode, statics: Statics) -> None:
     assert game is not None and conflict is not None
     cfg = statics.config
     combo = f"{episode.robot_move}|{''.join(game.opponent_moves)}"
+    for pid, their_move in zip(conflict.opponents, game.opponent_moves, strict=True):
+        both_yielded = episode.robot_move == "C" and their_move == "C"
+        conflict.mutual_yields[pid] = conflict.mutual_yields.get(pid, 0) + 1 if both_yielded else 0
     n = game.costs.combos.index(combo)
     r = game.robot
     episode.played.append(

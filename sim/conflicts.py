@@ -26,6 +26,7 @@ class MicroConflict:
     games: int = 0
     robot_c: dict[int, int] = field(default_factory=dict)  # per opponent: robot C seen
     robot_d: dict[int, int] = field(default_factory=dict)
+    mutual_yields: dict[int, int] = field(default_factory=dict)  # per opponent: (C, C) in a row
     max_social: float = 0.0  # largest social cost the robot incurred in it
 
 
