@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from sim.crowd import ARRIVAL_DISTANCE, DWELLING, LEAVING, WALKING, respawn
 from sim.episode import Episode, Statics
+from sim.keep_clear import keep_clear_of_robot
 from sim.steering import (
     anticipation_horizons,
     crowd_targets,
@@ -158,7 +159,19 @@ def crowd_velocities(episode: Episode, statics: Statics, robot_vel: Array) -> Ar
     factor = np.where(yielding, crowd.yield_factor, 1.0)
     aside = np.where(yielding[:, None], crowd.aside, 0.0)
     target = crowd_targets(desired, factor, aside, episode.crowd_push, cfg) + noise
-    return relaxed_velocities(vel, target, walking, world_cfg.dt, cfg)
+    relaxed = relaxed_velocities(vel, target, walking, world_cfg.dt, cfg)
+    robot = world_cfg.robot
+    return keep_clear_of_robot(
+        relaxed,
+        pos,
+        episode.robot_pos,
+        robot_vel,
+        episode.robot_heading,
+        robot.length / 2,
+        robot.width / 2,
+        cfg.radius,
+        world_cfg.dt,
+    )
 
 
 def robot_velocity(episode: Episode, statics: Statics) -> Array:
