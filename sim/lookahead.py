@@ -17,20 +17,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import CrowdConfig, RobotConfig, ZoneConfig
-from sim.steering import (
-    anticipation_horizons,
-    crowd_targets,
-    desired_velocities,
-    pedestrian_push,
-    relaxed_velocities,
-    robot_push,
-    safety_factor,
-    step_aside,
-)
-from sim.zones import box_circle_distance, charged_cost, circle_distance
+from sim.jit import ufunc
+from sim.rollout import heading_of, integrate, path_at
+from sim.steering import crowd_params, desired_velocities, robot_params, step_aside
+from sim.zones import zone_array
 
 Array = NDArray[np.float64]
-MOVING_SPEED = 0.05  # m/s; slower agents keep their last heading
 DETECTION_COARSENING = 2  # the (D, D) test of conflict start/resolve samples every 2nd point
 
 
@@ -95,28 +87,31 @@ class GameCosts:
     opponent_delay: Array  # (R, k)
 
 
+_heading_u = ufunc(3)(heading_of)
+
+
 def headings(vel: Array, fallback: Array) -> Array:
     """Direction of motion, or the stored heading for agents standing still."""
-    moving = np.hypot(vel[..., 0], vel[..., 1]) > MOVING_SPEED
-    result: Array = np.where(moving, np.arctan2(vel[..., 1], vel[..., 0]), fallback)
+    result: Array = _heading_u(vel[..., 0], vel[..., 1], fallback)
     return result
+
+
+def polyline(path: Array) -> tuple[Array, Array, Array, Array, bool]:
+    """A path as ``sim.rollout.path_at`` takes it: points, segments, lengths, cumulated, empty."""
+    points = np.ascontiguousarray(path, dtype=np.float64)
+    seg = np.diff(points, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    cum = np.concatenate(([0.0], np.cumsum(seg_len)))
+    return points, seg, seg_len, cum, bool(len(seg_len) == 0 or seg_len.sum() < 1e-9)
 
 
 def along_path(path: Array, distances: Array) -> tuple[Array, Array]:
     """Points (and unit directions) at the given arc lengths along a polyline."""
-    seg = np.diff(path, axis=0)
-    seg_len = np.hypot(seg[:, 0], seg[:, 1])
-    if len(seg_len) == 0 or seg_len.sum() < 1e-9:
-        n = len(distances)
-        return np.repeat(path[:1], n, axis=0), np.zeros((n, 2))
-    cum = np.concatenate(([0.0], np.cumsum(seg_len)))
-    d = np.minimum(np.maximum(distances, 0.0), cum[-1])
-    idx = np.minimum(np.maximum(np.searchsorted(cum, d, side="right") - 1, 0), len(seg_len) - 1)
-    frac = (d - cum[idx]) / np.maximum(seg_len[idx], 1e-12)
-    points = path[idx] + seg[idx] * frac[:, None]
-    dirs = seg[idx] / np.maximum(seg_len[idx], 1e-12)[:, None]
-    at_end = d >= cum[-1] - 1e-9
-    dirs[at_end] = 0.0
+    line = polyline(path)
+    points, dirs = np.empty((len(distances), 2)), np.empty((len(distances), 2))
+    for k, d in enumerate(np.asarray(distances, dtype=np.float64)):
+        x, y, ux, uy = path_at(*line, d)
+        points[k], dirs[k] = (x, y), (ux, uy)
     return points, dirs
 
 
@@ -163,22 +158,56 @@ def roll_out(
     samples: int,
     substeps: int,
 ) -> Rollout:
-    """Integrate every joint move for tau (samples × substeps steps) and charge the costs."""
+    """Integrate every joint move for tau (samples × substeps steps) and charge the costs.
+
+    Each step, as the world's: the robot follows its plan at its safety layer's speed (or
+    stands, for C); the pedestrians walk their routes (slowed and stepping aside while
+    they give way) with their avoidance of each other and of the robot, updated at the
+    first step of every sample, relaxed toward that target.  After every sample the
+    charges are taken (``sim.zones.charge``), and the maximum over samples is kept.  The
+    loop is the compiled ``sim.rollout.integrate``.
+    """
     crowd, robot = scene.crowd, scene.robot
-    n_rows, n = moves.factor.shape
-    dt = tau / (samples * substeps)
-    robot_radius = robot.length / 2
-    travelled = np.zeros(n_rows)
-    r_pos = np.repeat(scene.robot_pos[None, :], n_rows, axis=0)
-    r_head = np.full(n_rows, scene.robot_heading)
-    r_vel = np.zeros((n_rows, 2))
-    p_pos = np.repeat(scene.ped_pos[None], n_rows, axis=0)
-    p_vel = np.repeat(scene.ped_vel[None], n_rows, axis=0)
-    p_head = np.repeat(scene.ped_heading[None], n_rows, axis=0)
-    robot_social = np.zeros(n_rows)
-    per_ped = np.zeros((n_rows, n))
-    into_robot = np.zeros((n_rows, n))
-    opp_social = np.zeros((n_rows, len(opponents)))
+    f64 = np.float64
+    routes = (
+        scene.flow,
+        float(scene.resolution),
+        np.ascontiguousarray(scene.ped_target, dtype=np.int64),
+        np.ascontiguousarray(scene.ped_pref_speed, dtype=f64),
+        np.ascontiguousarray(scene.ped_walking, dtype=np.bool_),
+    )
+    start = (np.ascontiguousarray(scene.robot_pos, dtype=f64), float(scene.robot_heading))
+    pedestrians = (
+        np.ascontiguousarray(scene.ped_pos, dtype=f64).reshape(-1, 2),
+        np.ascontiguousarray(scene.ped_vel, dtype=f64).reshape(-1, 2),
+        np.ascontiguousarray(scene.ped_heading, dtype=f64),
+    )
+    joint = (
+        np.ascontiguousarray(moves.robot_d, dtype=np.bool_),
+        np.ascontiguousarray(moves.factor, dtype=f64),
+        np.ascontiguousarray(moves.aside, dtype=f64),
+        np.ascontiguousarray(moves.yield_left, dtype=f64),
+        np.ascontiguousarray(moves.defy_left, dtype=f64),
+    )
+    params = (
+        float(crowd.radius),
+        crowd_params(crowd),
+        robot_params(robot),
+        zone_array(zones),
+        zone_array(zones.robot_zones()),
+    )
+    robot_social, per_ped, into_robot, opp_social, travelled, p_pos = integrate(
+        routes,
+        polyline(scene.robot_path),
+        start,
+        pedestrians,
+        joint,
+        np.asarray(opponents, dtype=np.int64),
+        float(tau),
+        int(samples),
+        int(substeps),
+        params,
+    )
     intended = desired_velocities(
         scene.flow,
         scene.resolution,
@@ -187,84 +216,14 @@ def roll_out(
         scene.ped_pref_speed,
         scene.ped_walking,
     )
-    start = p_pos.copy()
-    t = 0.0
-    push = np.zeros_like(p_pos)
-    for _ in range(samples):
-        for sub in range(substeps):
-            yielding = moves.yield_left > t + 1e-9
-            factor = np.where(yielding, moves.factor, 1.0)
-            aside = np.where(yielding[..., None], moves.aside, 0.0)
-            horizon = anticipation_horizons(moves.defy_left > t + 1e-9, crowd)
-            _, direction = along_path(scene.robot_path, travelled)
-            speed = robot.cruise_speed * safety_factor(r_pos, direction, p_pos, crowd.radius, robot)
-            speed = np.where(moves.robot_d, speed, 0.0)
-            r_vel = direction * speed[:, None]
-            desired = desired_velocities(
-                scene.flow,
-                scene.resolution,
-                scene.ped_target,
-                p_pos,
-                scene.ped_pref_speed,
-                scene.ped_walking,
-            )
-            if sub == 0:  # avoidance is updated once per sample, as the world does (10 Hz)
-                push = pedestrian_push(p_pos, desired, p_vel, crowd.radius, crowd) + robot_push(
-                    p_pos, desired, r_pos, r_vel, robot_radius, crowd.radius, horizon, crowd
-                )
-            target = crowd_targets(desired, factor, aside, push, crowd)
-            p_vel = relaxed_velocities(p_vel, target, scene.ped_walking, dt, crowd)
-            p_pos = p_pos + p_vel * dt
-            travelled = travelled + speed * dt
-            r_pos, _ = along_path(scene.robot_path, travelled)
-            moving = speed > MOVING_SPEED
-            r_head = np.where(moving, np.arctan2(direction[:, 1], direction[:, 0]), r_head)
-            p_head = headings(p_vel, p_head)
-            t += dt
-        costs = charged_costs(r_pos, r_head, r_vel, p_pos, p_vel, p_head, opponents, scene, zones)
-        robot_social = np.maximum(robot_social, costs[0].sum(axis=1))
-        per_ped = np.maximum(per_ped, costs[0])
-        into_robot = np.maximum(into_robot, costs[1])
-        opp_social = np.maximum(opp_social, costs[2])
     robot_delay = tau - travelled / robot.cruise_speed
-    opp_delay = np.zeros((n_rows, len(opponents)))
+    opp_delay = np.zeros((len(travelled), len(opponents)))
     for i, ped in enumerate(opponents):
         walk_speed = float(np.hypot(intended[ped, 0], intended[ped, 1]))
         if walk_speed > 1e-6:
-            progress = (p_pos[:, ped] - start[:, ped]) @ (intended[ped] / walk_speed)
+            progress = (p_pos[:, ped] - scene.ped_pos[ped]) @ (intended[ped] / walk_speed)
             opp_delay[:, i] = np.maximum(tau - progress / walk_speed, 0.0)
     return Rollout(robot_social, per_ped, into_robot, opp_social, robot_delay, opp_delay)
-
-
-def charged_costs(
-    r_pos: Array,
-    r_head: Array,
-    r_vel: Array,
-    p_pos: Array,
-    p_vel: Array,
-    p_head: Array,
-    opponents: list[int],
-    scene: Scene,
-    zones: ZoneConfig,
-) -> tuple[Array, Array, Array]:
-    """Instantaneous charges: robot per pedestrian, pedestrian for the robot, opponents in all."""
-    half_l, half_w = scene.robot.length / 2, scene.robot.width / 2
-    radius = scene.crowd.radius
-    gap = box_circle_distance(r_pos[:, None, :], r_head[:, None], half_l, half_w, p_pos, radius)
-    to_robot = r_pos[:, None, :] - p_pos
-    robot_pays = charged_cost(gap, p_head, p_vel, to_robot, r_vel[:, None, :], zones)
-    ped_pays = charged_cost(
-        gap, r_head[:, None], r_vel[:, None, :], -to_robot, p_vel, zones.robot_zones()
-    )
-    opp = np.zeros((len(r_pos), len(opponents)))
-    for i, ped in enumerate(opponents):
-        others = np.arange(scene.size) != ped
-        o_pos, o_vel, o_head = p_pos[:, others], p_vel[:, others], p_head[:, others]
-        me = p_pos[:, ped : ped + 1]
-        g = circle_distance(o_pos, radius, me, radius)
-        into_peds = charged_cost(g, o_head, o_vel, me - o_pos, p_vel[:, ped : ped + 1], zones)
-        opp[:, i] = ped_pays[:, ped] + into_peds.sum(axis=1)
-    return robot_pays, ped_pays, opp
 
 
 def price_rollouts(
