@@ -6,15 +6,98 @@ do that — they stop short or slide past — so the part of a pedestrian's velo
 would close the gap to the robot's box below ``KEEP_CLEAR_GAP`` within the step is
 removed, leaving the sliding part.  The world's step and the look-ahead's roll-outs both
 apply it (priced = played).  Arrays may carry leading batch axes (one per roll-out).
+The rule is a compiled kernel for one pedestrian (``keep_clear_at``), behind the array
+functions.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.jit import jit
+
 Array = NDArray[np.float64]
 KEEP_CLEAR_GAP = 0.05  # m a pedestrian keeps between itself and the robot's body
+
+
+@jit
+def box_gap_and_normal_at(bx, by, c, s, half_length, half_width, px, py, radius):  # type: ignore[no-untyped-def]
+    """``box_gap_and_normal`` for one circle, the box's heading as its cosine and sine."""
+    dx, dy = px - bx, py - by
+    u = dx * c + dy * s
+    v = -dx * s + dy * c
+    out_u = u - min(max(u, -half_length), half_length)
+    out_v = v - min(max(v, -half_width), half_width)
+    dist = math.hypot(out_u, out_v)
+    pen_u, pen_v = half_length - abs(u), half_width - abs(v)
+    if dist < 1e-9:  # inside: out along the axis of least penetration
+        if pen_u < pen_v:
+            n_u, n_v = (1.0 if u > 0 else -1.0 if u < 0 else 0.0), 0.0
+        else:
+            n_u, n_v = 0.0, (1.0 if v > 0 else -1.0 if v < 0 else 0.0)
+        gap = -min(pen_u, pen_v) - radius
+    else:
+        n_u, n_v = out_u / max(dist, 1e-9), out_v / max(dist, 1e-9)
+        gap = dist - radius
+    return gap, n_u * c - n_v * s, n_u * s + n_v * c
+
+
+@jit
+def keep_clear_at(vx, vy, px, py, robot, robot_vel, c, s, half_length, half_width, radius, dt):  # type: ignore[no-untyped-def]
+    """``keep_clear_of_robot`` for one pedestrian: its velocity x and y."""
+    gap, nx, ny = box_gap_and_normal_at(
+        robot[0], robot[1], c, s, half_length, half_width, px, py, radius
+    )
+    closing = -((vx - robot_vel[0]) * nx + (vy - robot_vel[1]) * ny)
+    allowed = max(gap - KEEP_CLEAR_GAP, 0.0) / dt
+    excess = max(closing - allowed, 0.0)
+    return vx + nx * excess, vy + ny * excess
+
+
+@jit
+def _box_rows(box, heading, half_length, half_width, pos, radius):  # type: ignore[no-untyped-def]
+    gap = np.empty(pos.shape[:2])
+    normal = np.empty(pos.shape)
+    for r in range(pos.shape[0]):
+        c, s = math.cos(heading[r]), math.sin(heading[r])
+        for i in range(pos.shape[1]):
+            gap[r, i], normal[r, i, 0], normal[r, i, 1] = box_gap_and_normal_at(
+                box[r, 0],
+                box[r, 1],
+                c,
+                s,
+                half_length,
+                half_width,
+                pos[r, i, 0],
+                pos[r, i, 1],
+                radius,
+            )
+    return gap, normal
+
+
+@jit
+def _keep_clear_rows(vel, pos, robot, robot_vel, heading, half_length, half_width, radius, dt):  # type: ignore[no-untyped-def]
+    out = np.empty_like(vel)
+    for r in range(vel.shape[0]):
+        c, s = math.cos(heading[r]), math.sin(heading[r])
+        for i in range(vel.shape[1]):
+            out[r, i, 0], out[r, i, 1] = keep_clear_at(
+                vel[r, i, 0], vel[r, i, 1], pos[r, i, 0], pos[r, i, 1], robot[r], robot_vel[r],
+                c, s, half_length, half_width, radius, dt,
+            )  # fmt: skip
+    return out
+
+
+def _rows(array: Array | float, shape: tuple[int, ...]) -> Array:
+    """``array`` broadcast to ``shape`` as contiguous float64 (a copy only when needed)."""
+    value = np.asarray(array, dtype=np.float64)
+    if value.shape != shape:
+        value = np.broadcast_to(value, shape)
+    rows: Array = np.ascontiguousarray(value)
+    return rows
 
 
 def box_gap_and_normal(
@@ -30,22 +113,18 @@ def box_gap_and_normal(
     ``box_pos`` is ``(..., 2)`` and ``box_heading`` ``(...)``; ``pos`` is ``(..., N, 2)``.
     Inside the box the normal points out along the axis of least penetration.
     """
-    heading = np.asarray(box_heading, dtype=np.float64)[..., None]
-    c, s = np.cos(heading), np.sin(heading)
-    disp = pos - box_pos[..., None, :]
-    u = disp[..., 0] * c + disp[..., 1] * s
-    v = -disp[..., 0] * s + disp[..., 1] * c
-    out_u = u - np.clip(u, -half_length, half_length)
-    out_v = v - np.clip(v, -half_width, half_width)
-    dist = np.hypot(out_u, out_v)
-    inside = dist < 1e-9
-    pen_u, pen_v = half_length - np.abs(u), half_width - np.abs(v)
-    along_u = pen_u < pen_v
-    n_u = np.where(inside, np.where(along_u, np.sign(u), 0.0), out_u / np.maximum(dist, 1e-9))
-    n_v = np.where(inside, np.where(along_u, 0.0, np.sign(v)), out_v / np.maximum(dist, 1e-9))
-    gap: Array = np.where(inside, -np.minimum(pen_u, pen_v), dist) - radius
-    normal: Array = np.stack([n_u * c - n_v * s, n_u * s + n_v * c], -1)
-    return gap, normal
+    lead = np.broadcast_shapes(box_pos.shape[:-1], np.shape(box_heading), pos.shape[:-2])
+    rows = math.prod(lead)
+    n = pos.shape[-2]
+    gap, normal = _box_rows(
+        _rows(box_pos, (*lead, 2)).reshape(rows, 2),
+        _rows(box_heading, lead).reshape(rows),
+        float(half_length),
+        float(half_width),
+        _rows(pos, (*lead, n, 2)).reshape(rows, n, 2),
+        float(radius),
+    )
+    return gap.reshape((*lead, n)), normal.reshape((*lead, n, 2))
 
 
 def keep_clear_of_robot(
@@ -60,10 +139,17 @@ def keep_clear_of_robot(
     dt: float,
 ) -> Array:
     """Pedestrian velocities ``(..., N, 2)`` with the step into the robot's body taken out."""
-    gap, normal = box_gap_and_normal(robot_pos, robot_heading, half_length, half_width, pos, radius)
-    rel = vel - robot_vel[..., None, :]
-    closing = -(rel[..., 0] * normal[..., 0] + rel[..., 1] * normal[..., 1])
-    allowed = np.maximum(gap - KEEP_CLEAR_GAP, 0.0) / dt
-    excess = np.maximum(closing - allowed, 0.0)
-    kept: Array = vel + normal * excess[..., None]
+    lead = vel.shape[:-2]
+    rows, n = math.prod(lead), vel.shape[-2]
+    kept: Array = _keep_clear_rows(
+        _rows(vel, vel.shape).reshape(rows, n, 2),
+        _rows(pos, vel.shape).reshape(rows, n, 2),
+        _rows(robot_pos, (*lead, 2)).reshape(rows, 2),
+        _rows(robot_vel, (*lead, 2)).reshape(rows, 2),
+        _rows(robot_heading, lead).reshape(rows),
+        float(half_length),
+        float(half_width),
+        float(radius),
+        float(dt),
+    ).reshape(vel.shape)
     return kept

@@ -1,7 +1,7 @@
-"""The numpy formulas the compiled kernels replaced (sim as of c0a1710): the reference.
+"""The numpy formulas the compiled kernels replaced (sim as of 8e3935d): the reference.
 
-``tests/sim/test_kernels.py`` checks ``sim.zones``, ``sim.steering`` and the compiled
-roll-out (``sim.rollout``) against these on random inputs.  Kept as written then:
+``tests/sim/test_kernels.py`` checks ``sim.zones``, ``sim.steering``, ``sim.keep_clear``
+and the compiled roll-out (``sim.rollout``) against these on random inputs.  Kept as written then:
 vectorised numpy over any leading axes, one readable expression per rule.
 """
 
@@ -483,3 +483,59 @@ def charged_costs(
         into_peds = charged_cost(g, o_head, o_vel, me - o_pos, p_vel[:, ped : ped + 1], zones)
         opp[:, i] = ped_pays[:, ped] + into_peds.sum(axis=1)
     return robot_pays, ped_pays, opp
+
+
+# --- sim/keep_clear.py ---
+KEEP_CLEAR_GAP = 0.05  # m a pedestrian keeps between itself and the robot's body
+
+
+def box_gap_and_normal(
+    box_pos: Array,
+    box_heading: Array | float,
+    half_length: float,
+    half_width: float,
+    pos: Array,
+    radius: float,
+) -> tuple[Array, Array]:
+    """Edge gap from the robot's box to each circle, and the box's outward unit normal there.
+
+    ``box_pos`` is ``(..., 2)`` and ``box_heading`` ``(...)``; ``pos`` is ``(..., N, 2)``.
+    Inside the box the normal points out along the axis of least penetration.
+    """
+    heading = np.asarray(box_heading, dtype=np.float64)[..., None]
+    c, s = np.cos(heading), np.sin(heading)
+    disp = pos - box_pos[..., None, :]
+    u = disp[..., 0] * c + disp[..., 1] * s
+    v = -disp[..., 0] * s + disp[..., 1] * c
+    out_u = u - np.clip(u, -half_length, half_length)
+    out_v = v - np.clip(v, -half_width, half_width)
+    dist = np.hypot(out_u, out_v)
+    inside = dist < 1e-9
+    pen_u, pen_v = half_length - np.abs(u), half_width - np.abs(v)
+    along_u = pen_u < pen_v
+    n_u = np.where(inside, np.where(along_u, np.sign(u), 0.0), out_u / np.maximum(dist, 1e-9))
+    n_v = np.where(inside, np.where(along_u, 0.0, np.sign(v)), out_v / np.maximum(dist, 1e-9))
+    gap: Array = np.where(inside, -np.minimum(pen_u, pen_v), dist) - radius
+    normal: Array = np.stack([n_u * c - n_v * s, n_u * s + n_v * c], -1)
+    return gap, normal
+
+
+def keep_clear_of_robot(
+    vel: Array,
+    pos: Array,
+    robot_pos: Array,
+    robot_vel: Array,
+    robot_heading: Array | float,
+    half_length: float,
+    half_width: float,
+    radius: float,
+    dt: float,
+) -> Array:
+    """Pedestrian velocities ``(..., N, 2)`` with the step into the robot's body taken out."""
+    gap, normal = box_gap_and_normal(robot_pos, robot_heading, half_length, half_width, pos, radius)
+    rel = vel - robot_vel[..., None, :]
+    closing = -(rel[..., 0] * normal[..., 0] + rel[..., 1] * normal[..., 1])
+    allowed = np.maximum(gap - KEEP_CLEAR_GAP, 0.0) / dt
+    excess = np.maximum(closing - allowed, 0.0)
+    kept: Array = vel + normal * excess[..., None]
+    return kept

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim import steering, zones
+from sim import keep_clear, steering, zones
 from sim.config import CrowdConfig, RobotConfig, ZoneConfig
 from sim.lookahead import JointMoves, Scene, along_path, headings, roll_out
 from sim.rollout import numpy_sum
@@ -224,3 +224,21 @@ def test_rollouts_match_the_numpy_integration(seed: int):
 def test_sums_follow_numpys_order(n: int):
     values = np.random.default_rng(n).normal(size=n) * 10.0 ** np.arange(n) % 7
     assert numpy_sum(values) == values.sum()  # bit for bit
+
+
+@pytest.mark.parametrize("rows", [0, 5])
+def test_keeping_clear_of_the_robot_matches(rows: int):
+    rng = np.random.default_rng(8 + rows)
+    lead = (rows,) if rows else ()
+    pos, vel = rng.uniform(-1.5, 1.5, (*lead, 300, 2)), rng.normal(0, 1, (*lead, 300, 2))
+    robot, robot_vel = rng.normal(0, 0.2, (*lead, 2)), rng.normal(0, 1, (*lead, 2))
+    heading = rng.uniform(-3, 3, lead) if rows else 0.7
+    args = (robot, heading, 0.455, 0.25, pos, 0.25)
+    for got, want in zip(
+        keep_clear.box_gap_and_normal(*args), reference.box_gap_and_normal(*args), strict=True
+    ):
+        np.testing.assert_allclose(got, want, rtol=EPS, atol=EPS)
+    step = (vel, pos, robot, robot_vel, heading, 0.455, 0.25, 0.25, 1 / 30)
+    want = reference.keep_clear_of_robot(*step)
+    assert (want != vel).any()  # some steps into the box were taken out
+    np.testing.assert_allclose(keep_clear.keep_clear_of_robot(*step), want, rtol=EPS, atol=EPS)
