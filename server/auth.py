@@ -24,7 +24,7 @@ from fastapi import Depends, HTTPException, Request
 from sqlalchemy.orm import Session
 
 import study
-from server.deps import RowId, SessionDep
+from server.deps import RowId, SessionDep, end_read
 from server.http_errors import answer_errors, error_detail
 from study.accounts import Permission, has_permission
 from study.models import Participant, Study, User
@@ -83,6 +83,7 @@ def resolve_actor(request: Request, session: Session) -> Actor | None:
                         403, error_detail("csrf_failed", "the CSRF token is missing or wrong")
                     )
     request.state.actor = actor
+    end_read(session)  # the route runs in another thread: don't hold the connection
     return actor
 
 
@@ -128,7 +129,9 @@ def require_study_access(study_id: RowId, request: Request, session: SessionDep)
     collaborator (``study.ownership``); 401 / 403 otherwise, 404 if there is none."""
     user = require_reader(request, session)
     with answer_errors():
-        return study_for_user(session, study_id=study_id, user=user)
+        found = study_for_user(session, study_id=study_id, user=user)
+    end_read(session)
+    return found
 
 
 def require_study_reader(study_id: RowId, request: Request, session: SessionDep) -> Actor:

@@ -45,11 +45,26 @@ def get_db(request: Request) -> Iterator[Session]:
 SessionDep = Annotated[Session, Depends(get_db)]
 
 
+def end_read(session: Session) -> None:
+    """Ends a dependency's read transaction, so that its connection goes back to the pool.
+
+    FastAPI runs each sync dependency and then the route in separate worker threads
+    (anyio's pool, 40 of them). A session that kept its connection between those hops
+    held it while waiting for a thread: with a burst of requests (100 participants giving
+    consent at once) every connection of the pool (15) was held by a request waiting for
+    a thread, and all 40 threads waited for a connection, until the pool's 30 s timeout.
+    The loaded objects stay usable (``expire_on_commit=False``).
+    """
+    if session.in_transaction():
+        session.commit()
+
+
 def get_participant(token: str, session: SessionDep) -> Participant:
     """The participant of the link token in the path; 400 if malformed, 404 if unknown."""
     if not token_is_well_formed(token):
         raise HTTPException(400, error_detail("malformed_token", "this is not a participant link"))
     participant = study.participant_for_token(session, token=token)
+    end_read(session)
     if participant is None:
         raise HTTPException(404, error_detail("unknown_token", "no participant has this link"))
     return participant

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
-from fastapi import APIRouter
+import anyio.to_thread
+from fastapi import APIRouter, Request
 from sqlalchemy.orm import Session
 
 import study
-from server.deps import ParticipantDep, SessionDep
+from server.deps import end_read, get_participant, session_factory
 from study.models import Participant, Run
 from study.panels import completion_link
 
@@ -36,7 +38,7 @@ def participant_state(session: Session, participant: Participant) -> dict[str, A
     current = study.current_run(session, participant=participant)
     done, total = study.progress(session, participant=participant)
     record = participant.study
-    return {
+    state: dict[str, Any] = {
         "study": {
             "id": record.id,
             "name": record.name,
@@ -61,14 +63,29 @@ def participant_state(session: Session, participant: Participant) -> dict[str, A
         "completed": current is None,
         "completion_code": participant.completion_code if current is None else None,
     }
+    end_read(session)  # FastAPI serialises the answer in another thread: let the connection go
+    return state
+
+
+def _answer(request: Request, token: str, *, consent: bool) -> dict[str, Any]:
+    with session_factory(request)() as session:
+        participant = get_participant(token, session)
+        if consent:
+            participant = study.record_consent(session, participant_id=participant.id)
+        return participant_state(session, participant)
+
+
+# The participant's two routes do all their work in one worker thread: as plain
+# dependencies and a sync route, FastAPI hopped to the pool four times a request, and a
+# burst of participants (a class starting together) queued behind each other at every
+# hop, so nobody was answered until nearly everybody was (server.deps.end_read).
 
 
 @router.get("/{token}")
-def get_state(participant: ParticipantDep, session: SessionDep) -> dict[str, Any]:
-    return participant_state(session, participant)
+async def get_state(token: str, request: Request) -> dict[str, Any]:
+    return await anyio.to_thread.run_sync(partial(_answer, request, token, consent=False))
 
 
 @router.post("/{token}/consent")
-def give_consent(participant: ParticipantDep, session: SessionDep) -> dict[str, Any]:
-    participant = study.record_consent(session, participant_id=participant.id)
-    return participant_state(session, participant)
+async def give_consent(token: str, request: Request) -> dict[str, Any]:
+    return await anyio.to_thread.run_sync(partial(_answer, request, token, consent=True))
