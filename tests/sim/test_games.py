@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.config import MissionConfig, ZoneConfig
+from sim.config import MissionConfig, RobotConfig, ZoneConfig
 from sim.conflicts import game_tables
 from sim.lookahead import joint_moves, pair_dd_social, price_rollouts, roll_out
 from sim.strategies import nash_p_cooperate, quantal_p_cooperate
@@ -86,10 +86,12 @@ def test_the_safety_layer_stops_the_robot_before_a_standing_shopper():
     sc = scene([(12.0, 10.0)], [1.3], walking=[False])  # a shopper 2 m ahead, dwelling
     moves = joint_moves(sc, [], [""], 4.0)
     out = roll_out(sc, moves, [], ZONES, tau=4.0, samples=40, substeps=3)
-    # Row 1: the robot drives on (D); it stops short of the body instead of pushing it.
+    # Row 1: the robot drives on (D); it stops short of the body instead of pushing it,
+    # at the default stop gap (0.25 m; a fixed figure, not the scene's own setting).
     travelled = 4.0 - out.robot_delay[1]
     gap = 2.0 - travelled - sc.robot.length / 2 - sc.crowd.radius
-    assert gap >= sc.robot.safety_stop_gap - 0.05
+    assert gap >= RobotConfig().safety_stop_gap - 0.05
+    assert out.robot_social[1] < ZONES.contact_cost  # it never touches the shopper
     assert travelled > 0.5
 
 
