@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import WorldConfig
-from sim.lookahead import headings
+from sim.jit import jit
+from sim.rollout import heading_at
 from sim.strategies import STRATEGIES, nash_p_cooperate, quantal_p_cooperate, status_move
-from sim.zones import charged_cost, circle_distance
+from sim.zones import charge, zone_array, zones_of
 
 Array = NDArray[np.float64]
 
@@ -48,23 +51,44 @@ def pair_costs(
     """Social cost tables of pedestrian pair games by look-ahead (max over samples).
 
     C is the small adjustment the world then plays: walking on at ``crowd_yield_factor``
-    of one's speed; D walking on.  Who enters pays (``sim.zones.charged_cost``).
+    of one's speed; D walking on.  Who enters pays (``sim.zones.charge``).
     """
-    zones, r = config.zones, config.crowd.radius
-    times = sample_times(config.game.tau, config.game.samples)[:, None, None]
-    tables = np.zeros((len(pa), 2, 2, 2))
-    slow = config.crowd.crowd_yield_factor
-    for x in (0, 1):
-        for y in (0, 1):
-            vel_a, vel_b = va * (1.0 if x else slow), vb * (1.0 if y else slow)
-            a_t = pa[None] + times * vel_a[None]
-            b_t = pb[None] + times * vel_b[None]
-            gap = circle_distance(a_t, r, b_t, r)
-            head_a, head_b = headings(vel_a, ha), headings(vel_b, hb)
-            b_pays = charged_cost(gap, head_a[None], vel_a[None], b_t - a_t, vel_b[None], zones)
-            a_pays = charged_cost(gap, head_b[None], vel_b[None], a_t - b_t, vel_a[None], zones)
-            tables[:, 0, x, y] = a_pays.max(axis=0)
-            tables[:, 1, x, y] = b_pays.max(axis=0)
+    f64 = np.float64
+    tables: Array = _pair_tables(
+        np.ascontiguousarray(pa, dtype=f64),
+        np.ascontiguousarray(pb, dtype=f64),
+        np.ascontiguousarray(va, dtype=f64),
+        np.ascontiguousarray(vb, dtype=f64),
+        np.ascontiguousarray(ha, dtype=f64),
+        np.ascontiguousarray(hb, dtype=f64),
+        sample_times(config.game.tau, config.game.samples),
+        float(config.crowd.crowd_yield_factor),
+        float(config.crowd.radius),
+        zone_array(config.zones),
+    )
+    return tables
+
+
+@jit
+def _pair_tables(pa, pb, va, vb, ha, hb, times, slow, radius, zone_values):  # type: ignore[no-untyped-def]
+    zones = zones_of(zone_values)
+    tables = np.zeros((pa.shape[0], 2, 2, 2))
+    for p in range(pa.shape[0]):
+        for x in range(2):
+            for y in range(2):
+                ka, kb = 1.0 if x else slow, 1.0 if y else slow
+                vax, vay, vbx, vby = va[p, 0] * ka, va[p, 1] * ka, vb[p, 0] * kb, vb[p, 1] * kb
+                head_a = heading_at(vax, vay, ha[p])
+                head_b = heading_at(vbx, vby, hb[p])
+                a_most = b_most = -np.inf
+                for t in times:
+                    ax, ay = pa[p, 0] + t * vax, pa[p, 1] + t * vay
+                    bx, by = pb[p, 0] + t * vbx, pb[p, 1] + t * vby
+                    gap = math.hypot(bx - ax, by - ay) - radius - radius
+                    b_pays = charge(gap, head_a, vax, vay, bx - ax, by - ay, vbx, vby, zones)
+                    a_pays = charge(gap, head_b, vbx, vby, ax - bx, ay - by, vax, vay, zones)
+                    a_most, b_most = max(a_most, a_pays), max(b_most, b_pays)
+                tables[p, 0, x, y], tables[p, 1, x, y] = a_most, b_most
     return tables
 
 

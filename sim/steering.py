@@ -282,9 +282,11 @@ def _safety_rows(robot, direction, ped_pos, radius, params):  # type: ignore[no-
 def _rows(array: Array, tail: int) -> Array:
     """Contiguous float64 view with the leading axes folded into one."""
     split = array.ndim - tail
-    folded: Array = np.ascontiguousarray(array, dtype=np.float64).reshape(
-        (math.prod(array.shape[:split]), *array.shape[split:])
-    )
+    if array.dtype != np.float64 or not array.flags.c_contiguous:
+        array = np.ascontiguousarray(array, dtype=np.float64)
+    if split == 1:
+        return array
+    folded: Array = array.reshape((math.prod(array.shape[:split]), *array.shape[split:]))
     return folded
 
 

@@ -1,8 +1,9 @@
 """The numpy formulas the compiled kernels replaced (sim as of 8e3935d): the reference.
 
-``tests/sim/test_kernels.py`` checks ``sim.zones``, ``sim.steering``, ``sim.keep_clear``
-and the compiled roll-out (``sim.rollout``) against these on random inputs.  Kept as written then:
-vectorised numpy over any leading axes, one readable expression per rule.
+``tests/sim/test_kernels.py`` checks ``sim.zones``, ``sim.steering``, ``sim.keep_clear``,
+the crowd's pair games (``sim.crowd_games.pair_costs``) and the compiled roll-out
+(``sim.rollout``) against these on random inputs.  Kept as written then: vectorised
+numpy over any leading axes, one readable expression per rule.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.config import CrowdConfig, RobotConfig, ZoneConfig
+from sim.config import CrowdConfig, RobotConfig, WorldConfig, ZoneConfig
 
 Array = NDArray[np.float64]
 MOVING_SPEED = 0.05  # m/s; slower agents keep their last heading
@@ -539,3 +540,37 @@ def keep_clear_of_robot(
     excess = np.maximum(closing - allowed, 0.0)
     kept: Array = vel + normal * excess[..., None]
     return kept
+
+
+# --- sim/crowd_games.py ---
+
+
+def sample_times(tau: float, samples: int) -> Array:
+    times: Array = tau * np.arange(1, samples + 1) / samples
+    return times
+
+
+def pair_costs(
+    pa: Array, pb: Array, va: Array, vb: Array, ha: Array, hb: Array, config: WorldConfig
+) -> Array:
+    """Social cost tables of pedestrian pair games by look-ahead (max over samples).
+
+    C is the small adjustment the world then plays: walking on at ``crowd_yield_factor``
+    of one's speed; D walking on.  Who enters pays (``sim.zones.charged_cost``).
+    """
+    zones, r = config.zones, config.crowd.radius
+    times = sample_times(config.game.tau, config.game.samples)[:, None, None]
+    tables = np.zeros((len(pa), 2, 2, 2))
+    slow = config.crowd.crowd_yield_factor
+    for x in (0, 1):
+        for y in (0, 1):
+            vel_a, vel_b = va * (1.0 if x else slow), vb * (1.0 if y else slow)
+            a_t = pa[None] + times * vel_a[None]
+            b_t = pb[None] + times * vel_b[None]
+            gap = circle_distance(a_t, r, b_t, r)
+            head_a, head_b = headings(vel_a, ha), headings(vel_b, hb)
+            b_pays = charged_cost(gap, head_a[None], vel_a[None], b_t - a_t, vel_b[None], zones)
+            a_pays = charged_cost(gap, head_b[None], vel_b[None], a_t - b_t, vel_a[None], zones)
+            tables[:, 0, x, y] = a_pays.max(axis=0)
+            tables[:, 1, x, y] = b_pays.max(axis=0)
+    return tables

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from sim import keep_clear, steering, zones
-from sim.config import CrowdConfig, RobotConfig, ZoneConfig
+from sim.config import CrowdConfig, RobotConfig, ZoneConfig, scenario_config
+from sim.crowd_games import pair_costs
 from sim.lookahead import JointMoves, Scene, along_path, headings, roll_out
 from sim.rollout import numpy_sum
 from tests.sim import reference
@@ -242,3 +243,16 @@ def test_keeping_clear_of_the_robot_matches(rows: int):
     want = reference.keep_clear_of_robot(*step)
     assert (want != vel).any()  # some steps into the box were taken out
     np.testing.assert_allclose(keep_clear.keep_clear_of_robot(*step), want, rtol=EPS, atol=EPS)
+
+
+def test_the_crowds_pair_games_are_priced_as_before():
+    rng = np.random.default_rng(10)
+    pa, pb = rng.uniform(0, 3, (2000, 2)), rng.uniform(0, 3, (2000, 2))
+    va, vb = rng.normal(0, 1, (2000, 2)), rng.normal(0, 1, (2000, 2))
+    va[:50] = 0.01  # standing: they keep their heading
+    ha, hb = rng.uniform(-3, 3, 2000), rng.uniform(-3, 3, 2000)
+    config = scenario_config("b")
+    want = reference.pair_costs(pa, pb, va, vb, ha, hb, config)
+    assert (want > 0).mean() > 0.2
+    got = pair_costs(pa, pb, va, vb, ha, hb, config)
+    np.testing.assert_allclose(got, want, rtol=EPS, atol=EPS)
