@@ -224,6 +224,17 @@ class RunLease(Base):
     pending_index: Mapped[int | None] = mapped_column(Integer)
 
 
+class RateBucket(Base):
+    """A token bucket of a rate limit, shared by every process of a deployment
+    (study/rate_buckets.py): ``tokens`` left at ``updated_at`` (seconds since the epoch)."""
+
+    __tablename__ = "rate_buckets"
+
+    key: Mapped[str] = mapped_column(String(300), primary_key=True)  # limit:address
+    tokens: Mapped[float] = mapped_column(Float)
+    updated_at: Mapped[float] = mapped_column(Float, index=True)
+
+
 class MicroConflict(Base):
     """A micro-conflict of a run: a series of games against the same opponent(s)."""
 

@@ -36,7 +36,7 @@ def open_link_limit(request: Request, settings: Settings) -> AddressRateLimit:
     limit: AddressRateLimit | None = getattr(state, "open_link_limit", None)
     if limit is None:
         limit = state.open_link_limit = AddressRateLimit(
-            per_minute=settings.open_link_visits_per_minute
+            per_minute=settings.open_link_visits_per_minute, name="open_link"
         )
     return limit
 
@@ -71,10 +71,11 @@ def open_link(token: str, request: Request, session: SessionDep, settings: Setti
     The visitor's label (a panel's participant id) is the URL parameter named by the
     study's ``panel_param`` (``label`` unless set, e.g. ``PROLIFIC_PID``); what a known
     label leads to is ``study.open_links.visit_open_link``'s takeover rule. Visits are
-    rate-limited per client address (429 with ``Retry-After``).
+    rate-limited per client address, across all the deployment's processes (429 with
+    ``Retry-After``).
     """
     wait = open_link_limit(request, settings).retry_after_s(
-        client_address(request, settings.trusted_proxy_networks)
+        session, client_address(request, settings.trusted_proxy_networks)
     )
     if wait:
         page = _message(429, "Too many visits", f"Please try again in {wait} seconds.")

@@ -172,3 +172,73 @@ def test_the_open_link_label_may_not_be_a_lone_surrogate(
         client.websocket_connect("/ws/run/" + "%ED%A0%80" * 8) as ws,
     ):
         ws.receive_json()
+
+
+def test_two_workers_together_allow_only_the_configured_visits(
+    settings: Settings, manager: dict[str, str], sessions: sessionmaker[Session]
+) -> None:
+    """``--workers 2`` (or two hosts) share one budget: two apps on one database, the
+    visits alternating between them, make 10 participants a minute, not 20."""
+    from server.app import create_app
+
+    limited = settings.model_copy(update={"open_link_visits_per_minute": 10})
+    with TestClient(create_app(limited)) as one, TestClient(create_app(limited)) as two:
+        study_id, path = open_study(one, manager)
+        codes = []
+        for visit in range(30):
+            client = (one, two)[visit % 2]
+            client.cookies.clear()
+            codes.append(client.get(path, follow_redirects=False).status_code)
+        assert codes.count(303) == 10 and codes[:10] == [303] * 10
+        assert codes[10:] == [429] * 20
+        assert count(sessions, study_id) == 10
+
+
+def test_concurrent_processes_never_spend_the_same_token(
+    settings: Settings, client: TestClient
+) -> None:
+    """Four engines (as four processes would) take tokens of one bucket at once: exactly
+    the burst goes through."""
+    import threading
+
+    from study.db import make_engine, make_session_factory
+    from study.rate_buckets import take_token
+
+    engines = [make_engine(settings.resolved_database_url) for _ in range(4)]
+    allowed: list[int] = []
+    start = threading.Barrier(len(engines))
+
+    def visit(engine: object) -> None:
+        factory = make_session_factory(engine)  # type: ignore[arg-type]
+        start.wait()
+        for _ in range(10):
+            with factory() as session:
+                if take_token(session, key="test:10.0.0.1", per_minute=12, now=1000.0) == 0:
+                    allowed.append(1)
+
+    try:
+        threads = [threading.Thread(target=visit, args=(e,)) for e in engines]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    finally:
+        for engine in engines:
+            engine.dispose()
+    assert len(allowed) == 12  # the burst, from 40 attempts at the same instant
+
+
+def test_a_bucket_refills_at_its_rate(settings: Settings, client: TestClient) -> None:
+    from study.db import make_engine, make_session_factory
+    from study.rate_buckets import take_token
+
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        with make_session_factory(engine)() as session:
+            waits = [take_token(session, key="k", per_minute=6, now=0.0) for _ in range(7)]
+            assert waits[:6] == [0] * 6 and waits[6] == 10  # 6 a minute: one every 10 s
+            assert take_token(session, key="k", per_minute=6, now=9.0) == 1
+            assert take_token(session, key="k", per_minute=6, now=10.0) == 0
+            assert take_token(session, key="other", per_minute=6, now=10.0) == 0
+    finally:
+        engine.dispose()
