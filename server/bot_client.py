@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import ssl
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,7 +25,43 @@ from server.frames import FrameDecoder
 from sim.features import DecisionRequest
 from sim.operators import Operator
 
-FATAL_CLOSE_CODES = {4400, 4401, 4403, 4404, 4409, 4413}
+# Every 44xx close is the server refusing this client for good (docs/protocol.md): the
+# bot stops with the code's meaning instead of reconnecting. Other codes (a restart, a
+# proxy going away) are retried until reconnect_timeout_s.
+CLOSE_MEANINGS = {
+    4400: "a message was malformed",
+    4401: "the token is not a participant link",
+    4403: "consent was not given",
+    4404: "no participant has this link",
+    4409: "nothing left to play, or the run was opened in another window",
+    4413: "a message was too large",
+    4429: "the connection sent more messages than its budget allows",
+}
+FATAL_CLOSE_CODES = frozenset(range(4400, 4500))
+
+
+def is_fatal_close(code: int | None) -> bool:
+    """True for the protocol's refusals (44xx), after which reconnecting cannot help."""
+    return code is not None and code in FATAL_CLOSE_CODES
+
+
+def close_message(code: int, reason: str) -> str:
+    meaning = CLOSE_MEANINGS.get(code, "the server refused the client")
+    return f"server closed the run with {code} ({meaning})" + (f": {reason}" if reason else "")
+
+
+FRAME_PREFIX = '{"type":"frame"'  # how server/frames.py starts every frame
+
+_tls: ssl.SSLContext | None = None
+
+
+def _tls_context() -> ssl.SSLContext:
+    """One TLS context for every bot: httpx builds a new one per client otherwise
+    (~50 ms of CPU: a hundred bots starting together stalled their own event loop)."""
+    global _tls
+    if _tls is None:
+        _tls = ssl.create_default_context()
+    return _tls
 
 
 class BotError(RuntimeError):
@@ -77,6 +114,7 @@ class BotParticipant:
         self.observer = observer
         self.stats = BotStats(token=token)
         self._see: Callable[[dict[str, Any]], None] | None = getattr(operator, "see", None)
+        self._client: httpx.AsyncClient | None = None  # one per play(), for its requests
 
     @property
     def ws_url(self) -> str:
@@ -85,10 +123,15 @@ class BotParticipant:
 
     async def play(self, max_runs: int | None = None) -> BotStats:
         """Consents, then plays run after run until the study is completed."""
-        state = await self._http("POST", "/consent")
-        while not state["completed"] and (max_runs is None or self.stats.runs < max_runs):
-            await self.play_run()
-            state = await self._http("GET", "")
+        async with httpx.AsyncClient(timeout=30, verify=_tls_context()) as client:
+            self._client = client
+            try:
+                state = await self._http("POST", "/consent")
+                while not state["completed"] and (max_runs is None or self.stats.runs < max_runs):
+                    await self.play_run()
+                    state = await self._http("GET", "")
+            finally:
+                self._client = None
         self.stats.completion_code = state.get("completion_code")
         return self.stats
 
@@ -105,10 +148,7 @@ class BotParticipant:
                         self.stats.run_ends.append(end)
                         return end
             except ConnectionClosed as closed:
-                code = closed.rcvd.code if closed.rcvd is not None else None
-                if code in FATAL_CLOSE_CODES:
-                    reason = closed.rcvd.reason if closed.rcvd is not None else ""
-                    raise BotError(f"server closed the run with {code}: {reason}") from None
+                self._raise_if_refused(closed)
             except (TimeoutError, OSError, InvalidHandshake):
                 pass  # the server is (re)starting
             if time.monotonic() > deadline:
@@ -116,13 +156,29 @@ class BotParticipant:
             self.stats.reconnects += 1
             await asyncio.sleep(0.2)
 
+    @staticmethod
+    def _raise_if_refused(closed: ConnectionClosed) -> None:
+        code = closed.rcvd.code if closed.rcvd is not None else None
+        if code is not None and is_fatal_close(code):
+            reason = closed.rcvd.reason if closed.rcvd is not None else ""
+            raise BotError(close_message(code, reason)) from None
+
     async def _stream(self, ws: ClientConnection) -> dict[str, Any] | None:
         if self.speed != 1.0:
             await ws.send(json.dumps({"type": "speed", "speed": self.speed}))
         running_since: float | None = None  # from the first frame: opening may replay
         sent_at: float | None = None
         decoder: FrameDecoder | None = None
+        watching = self.observer is not None or self._see is not None
         async for raw in ws:
+            if not watching and isinstance(raw, str) and raw.startswith(FRAME_PREFIX):
+                # A blind bot only counts frames: don't parse 20 a second (the benchmark
+                # runs its bots on the server's machine).
+                self.stats.frames += 1
+                self.stats.frame_bytes.append(len(raw))
+                if running_since is None and sent_at is None:
+                    running_since = time.monotonic()
+                continue
             message = json.loads(raw)
             if self.observer is not None:
                 self.observer(message)
@@ -156,6 +212,8 @@ class BotParticipant:
                 if running_since is not None:
                     self.stats.streaming_s += time.monotonic() - running_since
                 return dict(message)
+        if ws.close_code is not None and is_fatal_close(ws.close_code):  # closed "cleanly"
+            raise BotError(close_message(ws.close_code, ws.close_reason or ""))
         return None
 
     def _decision(self, message: dict[str, Any]) -> dict[str, Any]:
@@ -174,15 +232,22 @@ class BotParticipant:
     async def _http(self, method: str, path: str) -> dict[str, Any]:
         url = f"{self.base_url}/api/participant/{self.token}{path}"
         deadline = time.monotonic() + self.reconnect_timeout_s
-        async with httpx.AsyncClient(timeout=30) as client:
-            while True:
+        client = self._client
+        if client is None:  # called outside play()
+            async with httpx.AsyncClient(timeout=30, verify=_tls_context()) as own:
+                self._client = own
                 try:
-                    response = await client.request(method, url)
-                    break
-                except httpx.TransportError:  # the server is (re)starting
-                    if time.monotonic() > deadline:
-                        raise BotError(f"could not reach {url}") from None
-                    await asyncio.sleep(0.2)
+                    return await self._http(method, path)
+                finally:
+                    self._client = None
+        while True:
+            try:
+                response = await client.request(method, url)
+                break
+            except httpx.TransportError as error:  # the server is (re)starting
+                if time.monotonic() > deadline:
+                    raise BotError(f"could not reach {url} ({error!r})") from None
+                await asyncio.sleep(0.2)
         if response.status_code != 200:
             raise BotError(f"{method} {url}: {response.status_code} {response.text}")
         state: dict[str, Any] = response.json()
