@@ -279,6 +279,11 @@ def _safety_rows(robot, direction, ped_pos, radius, params):  # type: ignore[no-
     return out
 
 
+@jit
+def _safety_one(robot, direction, ped_pos, radius, params):  # type: ignore[no-untyped-def]
+    return np.asarray(safety_at(robot, direction, ped_pos, radius, robot_of(params)))
+
+
 def _rows(array: Array, tail: int) -> Array:
     """Contiguous float64 view with the leading axes folded into one."""
     split = array.ndim - tail
@@ -460,6 +465,15 @@ def safety_factor(
     half-width plus its own radius plus ``safety_margin`` of its line of travel.  The
     robot slows linearly below ``safety_slow_gap`` and stops at ``safety_stop_gap``.
     """
+    if robot_pos.ndim == 1 and direction.ndim == 1 and ped_pos.ndim == 2:  # the world's robot
+        one: Array = _safety_one(
+            _rows(robot_pos, 1)[0],
+            _rows(direction, 1)[0],
+            _rows(ped_pos, 2)[0],
+            radius,
+            robot_params(config),
+        )
+        return one
     factor: Array = _safety_rows(
         _rows(robot_pos, 1),
         _rows(_fit(direction, robot_pos.shape, np.float64), 1),
