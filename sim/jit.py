@@ -58,7 +58,21 @@ def jit(function: F) -> F:
     return cast(F, numba.njit(cache=CACHING)(function))
 
 
+class _LazyUfunc:
+    """A numba ufunc built at its first call: building one costs ~0.1 s even from the cache."""
+
+    def __init__(self, function: Callable[..., float], arity: int) -> None:
+        self._function, self._arity = function, arity
+        self._ufunc: Any = None
+        self.__doc__ = function.__doc__
+
+    def __call__(self, *args: Any) -> Any:
+        if self._ufunc is None:
+            signature = f"float64({', '.join(['float64'] * self._arity)})"
+            self._ufunc = numba.vectorize([signature], cache=CACHING)(self._function)
+        return self._ufunc(*args)
+
+
 def ufunc(arity: int) -> Callable[[Callable[..., float]], Any]:
     """A numpy ufunc of ``arity`` float64 inputs compiled from a scalar function (broadcasts)."""
-    signature = f"float64({', '.join(['float64'] * arity)})"
-    return cast(Callable[[Callable[..., float]], Any], numba.vectorize([signature], cache=CACHING))
+    return lambda function: _LazyUfunc(function, arity)
