@@ -122,7 +122,7 @@ class LiveRunRegistry:
     def __init__(
         self,
         open_run: Callable[[int], LiveRun],
-        simulation_threads: int = 2,
+        simulation_threads: int = 1,
         session_factory: Callable[[], Session] | None = None,
     ) -> None:
         self._open_run = open_run  # run id -> LiveRun (may replay; called in a thread)

@@ -42,7 +42,11 @@ class Settings(BaseSettings):
         default=200, ge=1, description="run socket's message budget: messages at once (4429 past)"
     )
     simulation_threads: int = Field(
-        default=2, ge=1, le=64, description="worlds stepped at once (GIL-bound: ~cores)"
+        default=1,
+        ge=1,
+        le=64,
+        description="worlds one process steps at once (stepping holds the GIL: a second "
+        "thread only takes it from the commits; more cores: more --workers)",
     )
     public_url: str | None = Field(
         default=None, description="base URL printed in participant links (default: host:port)"
