@@ -289,7 +289,9 @@ def measure(args: argparse.Namespace, sessions: int, hz: float) -> None:
                 token = admin_token(url)
                 job_id = start_neat_job(base_url, token, args.scenario)
                 print(f"NEAT job {job_id} running in the server's worker process")
+            bots_cpu = time.process_time()  # the bots run in this process
             stats, wall = asyncio.run(play(base_url, tokens, args.operator))
+            bots_cores = (time.process_time() - bots_cpu) / wall
             if job_id is not None:
                 state = job_state(base_url, token, job_id)
                 print(
@@ -308,6 +310,7 @@ def measure(args: argparse.Namespace, sessions: int, hz: float) -> None:
                 f"{cpu_loaded:.2f} cores under load = {cpu_loaded / sessions:.3f} per session; "
                 f"machine load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
             )
+            print(f"the bots themselves (this process, same machine): {bots_cores:.2f} cores")
         finally:
             server.send_signal(signal.SIGTERM)
             server.wait(timeout=30)
