@@ -1,10 +1,11 @@
 """The look-ahead's roll-out loop, compiled: every joint move integrated with the world's steering.
 
 ``integrate`` is ``sim.lookahead.roll_out``'s inner loop as one kernel.  It calls the
-steering kernels of ``sim.steering`` and the charging rule of ``sim.zones`` that the
-world's step and metrics call, in the same order and with the same arithmetic as the
-numpy it replaces (its sums follow numpy's pairwise order), so a roll-out gives the same
-bits whichever way it is run, and priced stays played (DESIGN §2.5a).
+steering kernels of ``sim.steering``, the keep-clear rule of ``sim.keep_clear`` and the
+charging rule of ``sim.zones`` that the world's step and metrics call, in the same order
+and with the same arithmetic as the numpy it replaces (its sums follow numpy's pairwise
+order), so a roll-out gives the same bits whichever way it is run, and priced stays
+played (DESIGN §2.5a).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import math
 import numpy as np
 
 from sim.jit import jit
+from sim.keep_clear import keep_clear_at
 from sim.steering import (
     crowd_of,
     crowd_target_at,
@@ -155,6 +157,7 @@ def integrate(  # type: ignore[no-untyped-def]
                     for i in range(n):
                         push[i, 0] += from_robot[i, 0]
                         push[i, 1] += from_robot[i, 1]
+                head_c, head_s = math.cos(r_head), math.sin(r_head)
                 for i in range(n):
                     yielding = yield_left[row, i] > t + 1e-9
                     tx, ty = crowd_target_at(
@@ -168,6 +171,10 @@ def integrate(  # type: ignore[no-untyped-def]
                         c.relaxation_time,
                     )
                     vx, vy = relaxed_at(p_vel[i, 0], p_vel[i, 1], tx, ty, walking[i], dt, c)
+                    vx, vy = keep_clear_at(
+                        vx, vy, p_pos[i, 0], p_pos[i, 1], r_pos, r_vel,
+                        head_c, head_s, half_l, half_w, radius, dt,
+                    )  # fmt: skip
                     p_vel[i, 0], p_vel[i, 1] = vx, vy
                     p_pos[i, 0], p_pos[i, 1] = p_pos[i, 0] + vx * dt, p_pos[i, 1] + vy * dt
                     p_head[i] = heading_at(vx, vy, p_head[i])

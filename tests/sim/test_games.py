@@ -79,6 +79,9 @@ def test_pedestrians_walk_around_a_standing_robot():
     out = roll_out(sc, moves, [], ZONES, tau=6.0, samples=60, substeps=2)
     # Row 0: the robot stands (C) for 6 s.  The walker goes round it and never touches.
     assert out.ped_into_robot[0, 0] < ZONES.contact_cost
+    # It goes round at a distance, not merely off the body (keeping clear alone would let
+    # it slide along the robot's side, deep in its personal space: charged ~9).
+    assert out.ped_into_robot[0, 0] < 1.0
     assert out.robot_social[0] == 0.0
 
 
