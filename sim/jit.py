@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
+import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -56,6 +57,12 @@ CACHING = _fallback != ""  # False: nowhere to write, every process compiles
 def jit(function: F) -> F:
     """``numba.njit`` with the cache (when there is one)."""
     return cast(F, numba.njit(cache=CACHING)(function))
+
+
+def flat_broadcast(*arrays: Any) -> tuple[tuple[int, ...], list[Any]]:
+    """The common broadcast shape, and each input broadcast to it as a flat float64 array."""
+    parts = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))
+    return parts[0].shape, [np.ascontiguousarray(p).reshape(-1) for p in parts]
 
 
 class _LazyUfunc:

@@ -17,8 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import CrowdConfig, RobotConfig, ZoneConfig
-from sim.jit import ufunc
-from sim.rollout import heading_of, integrate, path_at
+from sim.jit import flat_broadcast, jit
+from sim.rollout import heading_at, integrate, path_at
 from sim.steering import crowd_params, desired_velocities, robot_params, step_aside
 from sim.zones import zone_array
 
@@ -87,12 +87,18 @@ class GameCosts:
     opponent_delay: Array  # (R, k)
 
 
-_heading_u = ufunc(3)(heading_of)
+@jit
+def _headings_many(vx, vy, fallback):  # type: ignore[no-untyped-def]
+    out = np.empty(vx.shape[0])
+    for k in range(vx.shape[0]):
+        out[k] = heading_at(vx[k], vy[k], fallback[k])
+    return out
 
 
 def headings(vel: Array, fallback: Array) -> Array:
     """Direction of motion, or the stored heading for agents standing still."""
-    result: Array = _heading_u(vel[..., 0], vel[..., 1], fallback)
+    shape, (vx, vy, stored) = flat_broadcast(vel[..., 0], vel[..., 1], fallback)
+    result: Array = _headings_many(vx, vy, stored).reshape(shape)
     return result
 
 

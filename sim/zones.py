@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import ZoneConfig
-from sim.jit import jit, ufunc
+from sim.jit import flat_broadcast, jit, ufunc
 
 Array = NDArray[np.float64]
 
@@ -176,14 +176,31 @@ def charge(gap, heading, avx, avy, dx, dy, bvx, bvy, z):  # type: ignore[no-unty
     )  # fmt: skip
 
 
-_box_circle_gap_u = ufunc(8)(_box_circle_gap)
+@jit
+def _box_circle_many(bx, by, heading, half_length, half_width, cx, cy, radius):  # type: ignore[no-untyped-def]
+    out = np.empty(bx.shape[0])
+    for k in range(bx.shape[0]):
+        out[k] = box_circle_gap(
+            bx[k], by[k], heading[k], half_length, half_width, cx[k], cy[k], radius
+        )
+    return out
+
+
+@jit
+def _charged_many(gap, heading, avx, avy, dx, dy, bvx, bvy, zone_values):  # type: ignore[no-untyped-def]
+    z = zones_of(zone_values)
+    out = np.empty(gap.shape[0])
+    for k in range(gap.shape[0]):
+        out[k] = charge(gap[k], heading[k], avx[k], avy[k], dx[k], dy[k], bvx[k], bvy[k], z)
+    return out
+
+
 _rear_stretch_u = ufunc(4)(_rear_stretch)
 _contact_u = ufunc(2)(_contact)
 _personal_space_u = ufunc(4)(_personal_space)
 _movement_cone_u = ufunc(8)(_movement_cone)
 _entering_share_u = ufunc(6)(_entering_share)
 _intrusion_u = ufunc(15)(_intrusion)
-_charged_u = ufunc(19)(_charged)
 
 
 def circle_distance(a_pos: Array, a_radius: float, b_pos: Array, b_radius: float) -> Array:
@@ -201,10 +218,12 @@ def box_circle_distance(
     radius: float,
 ) -> Array:
     """Edge-to-edge distance from an oriented box to circles (negative on overlap)."""
-    gap: Array = _box_circle_gap_u(
-        box_pos[..., 0], box_pos[..., 1], box_heading, half_length, half_width,
-        circle_pos[..., 0], circle_pos[..., 1], radius,
-    )  # fmt: skip
+    shape, (bx, by, heading, cx, cy) = flat_broadcast(
+        box_pos[..., 0], box_pos[..., 1], box_heading, circle_pos[..., 0], circle_pos[..., 1]
+    )
+    gap: Array = _box_circle_many(
+        bx, by, heading, float(half_length), float(half_width), cx, cy, float(radius)
+    ).reshape(shape)
     return gap
 
 
@@ -285,8 +304,9 @@ def charged_cost(
     zones: ZoneConfig,
 ) -> Array:
     """What b is charged for its place in a's zones: the intrusion times b's entering share."""
-    cost: Array = _charged_u(
+    shape, (g, h, avx, avy, dx, dy, bvx, bvy) = flat_broadcast(
         gap, a_heading, a_vel[..., 0], a_vel[..., 1], disp_ab[..., 0], disp_ab[..., 1],
-        b_vel[..., 0], b_vel[..., 1], *zone_params(zones),
+        b_vel[..., 0], b_vel[..., 1],
     )  # fmt: skip
+    cost: Array = _charged_many(g, h, avx, avy, dx, dy, bvx, bvy, zone_array(zones)).reshape(shape)
     return cost
