@@ -1,4 +1,5 @@
-"""The numpy formulas the compiled kernels replaced (sim as of 8e3935d): the reference.
+"""The numpy formulas the compiled kernels replaced (sim as of 8e3935d, the roll-out with
+keep-clear as of ad229cc): the reference.
 
 ``tests/sim/test_kernels.py`` checks ``sim.zones``, ``sim.steering``, ``sim.keep_clear``,
 the crowd's pair games (``sim.crowd_games.pair_costs``) and the compiled roll-out
@@ -433,6 +434,10 @@ def roll_out(
                 )
             target = crowd_targets(desired, factor, aside, push, crowd)
             p_vel = relaxed_velocities(p_vel, target, scene.ped_walking, dt, crowd)
+            half_l, half_w = robot.length / 2, robot.width / 2
+            p_vel = keep_clear_of_robot(
+                p_vel, p_pos, r_pos, r_vel, r_head, half_l, half_w, crowd.radius, dt
+            )
             p_pos = p_pos + p_vel * dt
             travelled = travelled + speed * dt
             r_pos, _ = along_path(scene.robot_path, travelled)
