@@ -1,19 +1,25 @@
 """Compiled kernels: numba's ``njit``/``vectorize`` with an on-disk cache wherever sim is installed.
 
-numba caches machine code beside the module (``sim/__pycache__``).  When that directory
-is read-only (an installed wheel owned by root, a read-only image) the cache goes to
-``$NUMBA_CACHE_DIR`` if set, else to the first writable of ``~/.cache/giveway/numba`` and a
-per-user directory under the system temp dir (mode 0700, refused if another user owns
-it: cache files are pickles).  If none is writable, kernels are compiled in every
-process (a few seconds at start-up) instead of failing.  No ``fastmath`` and no
+numba keys a cached kernel on its own source file only: a kernel that calls a kernel of
+another module (the roll-out calls the steering's) would keep running the old callee after
+that module changed.  So the cache lives in a directory named after a digest of every sim
+module that compiles kernels: editing any of them starts a fresh cache.  That directory is
+``sim/__pycache__/numba-<digest>`` when sim's directory is writable, else under
+``$NUMBA_CACHE_DIR`` if set, else ``~/.cache/giveway/numba``, else a per-user directory
+under the system temp dir (mode 0700, refused if another user owns it: cache files are
+pickles).  If none is writable, kernels are compiled in every process (~20 s of CPU at
+start-up) instead of failing.  The directory is set only while sim's kernels are created,
+so other numba users in the process keep their own cache.  No ``fastmath`` and no
 ``parallel``: the kernels give the same bits as the numpy they replace, run after run.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -21,6 +27,7 @@ import numba
 import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
+PACKAGE = Path(__file__).parent
 
 
 def _writable(directory: Path) -> bool:
@@ -34,29 +41,51 @@ def _writable(directory: Path) -> bool:
         return False
 
 
-def _cache_dir() -> str | None:
-    """Where numba should write its cache, or None to let it use ``sim/__pycache__``."""
-    if numba.config.CACHE_DIR or _writable(Path(__file__).parent / "__pycache__"):
-        return None
+def kernel_sources_digest() -> str:
+    """Digest of the sim modules that compile kernels (they import this one)."""
+    digest = hashlib.sha256()
+    for path in sorted(PACKAGE.glob("*.py")):
+        source = path.read_bytes()
+        if path.name == "jit.py" or b"from sim.jit import" in source:
+            digest.update(path.name.encode() + b"\0" + source)
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir(digest: str) -> str:
+    """Where sim's kernels are cached, or "" when nowhere is writable."""
     user = f"giveway-numba-{os.getuid()}" if hasattr(os, "getuid") else "giveway-numba"
-    for candidate in (
-        Path.home() / ".cache" / "giveway" / "numba",
-        Path(tempfile.gettempdir()) / user,
-    ):
+    candidates = [PACKAGE / "__pycache__" / f"numba-{digest}"]
+    if numba.config.CACHE_DIR:
+        candidates = [Path(numba.config.CACHE_DIR) / f"giveway-{digest}"]
+    candidates += [
+        Path.home() / ".cache" / "giveway" / "numba" / digest,
+        Path(tempfile.gettempdir()) / user / digest,
+    ]
+    for candidate in candidates:
         if _writable(candidate):
             return str(candidate)
     return ""
 
 
-_fallback = _cache_dir()
-if _fallback:
-    numba.config.CACHE_DIR = _fallback  # read when each kernel is decorated
-CACHING = _fallback != ""  # False: nowhere to write, every process compiles
+CACHE_DIR = _cache_dir(kernel_sources_digest())
+CACHING = CACHE_DIR != ""  # False: nowhere to write, every process compiles
+
+
+@contextlib.contextmanager
+def _sims_cache() -> Iterator[None]:
+    """numba reads its cache directory when a kernel is created: point it at sim's meanwhile."""
+    before = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR
+    try:
+        yield
+    finally:
+        numba.config.CACHE_DIR = before
 
 
 def jit(function: F) -> F:
-    """``numba.njit`` with the cache (when there is one)."""
-    return cast(F, numba.njit(cache=CACHING)(function))
+    """``numba.njit`` with sim's cache (when there is one)."""
+    with _sims_cache():
+        return cast(F, numba.njit(cache=CACHING)(function))
 
 
 def flat_broadcast(*arrays: Any) -> tuple[tuple[int, ...], list[Any]]:
@@ -76,7 +105,8 @@ class _LazyUfunc:
     def __call__(self, *args: Any) -> Any:
         if self._ufunc is None:
             signature = f"float64({', '.join(['float64'] * self._arity)})"
-            self._ufunc = numba.vectorize([signature], cache=CACHING)(self._function)
+            with _sims_cache():
+                self._ufunc = numba.vectorize([signature], cache=CACHING)(self._function)
         return self._ufunc(*args)
 
 

@@ -1,4 +1,4 @@
-"""Where the compiled kernels' cache goes when sim's own directory is read-only."""
+"""Where the compiled kernels' cache goes, and that editing a kernel's module starts a fresh one."""
 
 from __future__ import annotations
 
@@ -25,28 +25,46 @@ def writable_only_under(monkeypatch: pytest.MonkeyPatch, *roots: Path) -> None:
     )
 
 
-def test_a_writable_package_keeps_numbas_own_cache_beside_it(monkeypatch, no_cache_dir):
-    writable_only_under(monkeypatch, Path(sim.jit.__file__).parent, no_cache_dir)
-    assert sim.jit._cache_dir() is None
+def test_a_writable_package_keeps_the_cache_beside_it(monkeypatch, no_cache_dir):
+    writable_only_under(monkeypatch, sim.jit.PACKAGE, no_cache_dir)
+    assert sim.jit._cache_dir("d1") == str(sim.jit.PACKAGE / "__pycache__" / "numba-d1")
 
 
 def test_a_read_only_package_caches_in_the_users_cache_then_the_temp_dir(monkeypatch, no_cache_dir):
     writable_only_under(monkeypatch, no_cache_dir / "home")
-    assert sim.jit._cache_dir() == str(no_cache_dir / "home" / ".cache" / "giveway" / "numba")
+    home = no_cache_dir / "home" / ".cache" / "giveway" / "numba" / "d1"
+    assert sim.jit._cache_dir("d1") == str(home)
     writable_only_under(monkeypatch, no_cache_dir / "tmp")
     user = f"giveway-numba-{os.getuid()}"
-    assert sim.jit._cache_dir() == str(no_cache_dir / "tmp" / user)
+    assert sim.jit._cache_dir("d1") == str(no_cache_dir / "tmp" / user / "d1")
 
 
 def test_nowhere_to_write_means_no_cache_not_a_failure(monkeypatch, no_cache_dir):
     writable_only_under(monkeypatch)
-    assert sim.jit._cache_dir() == ""
+    assert sim.jit._cache_dir("d1") == ""
 
 
-def test_numba_cache_dir_set_by_the_user_wins(monkeypatch, no_cache_dir):
+def test_numba_cache_dir_set_by_the_user_holds_sims_cache(monkeypatch, no_cache_dir):
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(no_cache_dir / "mine"))
-    writable_only_under(monkeypatch)
-    assert sim.jit._cache_dir() is None
+    writable_only_under(monkeypatch, no_cache_dir)
+    assert sim.jit._cache_dir("d1") == str(no_cache_dir / "mine" / "giveway-d1")
+
+
+def test_other_numba_users_keep_their_cache_dir():
+    assert sim.jit.CACHE_DIR
+    assert numba.config.CACHE_DIR != sim.jit.CACHE_DIR  # set only while sim's kernels are made
+
+
+def test_editing_a_kernels_module_changes_the_cache_digest(monkeypatch, tmp_path: Path):
+    (tmp_path / "jit.py").write_text("# the decorators\n")
+    (tmp_path / "kernels.py").write_text("from sim.jit import jit\nA = 1\n")
+    (tmp_path / "plain.py").write_text("B = 1\n")
+    monkeypatch.setattr(sim.jit, "PACKAGE", tmp_path)
+    before = sim.jit.kernel_sources_digest()
+    (tmp_path / "plain.py").write_text("B = 2\n")  # no kernels: the same cache
+    assert sim.jit.kernel_sources_digest() == before
+    (tmp_path / "kernels.py").write_text("from sim.jit import jit\nA = 2\n")
+    assert sim.jit.kernel_sources_digest() != before
 
 
 def test_a_directory_is_writable_only_if_a_file_can_be_made_in_it(tmp_path: Path):
