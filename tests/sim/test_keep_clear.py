@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import sim.dynamics
-from sim import EpisodeEnd, World, bot_operator
+from sim import DecisionRequest, EpisodeEnd, World, bot_operator
 from sim.config import scenario_config
 from sim.keep_clear import KEEP_CLEAR_GAP, box_gap_and_normal, keep_clear_of_robot
 
@@ -61,6 +61,7 @@ def dove_contacts(seeds: tuple[int, ...]) -> int:
         world = World(scenario_config("b", time_limit_s=110.0)).reset(seed=seed)
         bot = bot_operator("dove", seed)
         while not isinstance(event := world.advance(), EpisodeEnd):
+            assert isinstance(event, DecisionRequest)
             world.decide(bot.decide(event))
         total += world.episode.physics.robot_contacts
     return total

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from sim import EpisodeEnd, World, bot_operator
+from sim import DecisionRequest, EpisodeEnd, World, bot_operator
 from sim.config import WorldConfig, scenario_config
 
 
@@ -19,6 +19,7 @@ def longest_mutual_wait(config: WorldConfig, seeds: range) -> int:
         world = World(config).reset(seed=seed)
         bot = bot_operator("dove", seed)
         while not isinstance(event := world.advance(), EpisodeEnd):
+            assert isinstance(event, DecisionRequest)
             world.decide(bot.decide(event))
         run, last_conflict = 0, None
         for game in world.episode.played:
@@ -32,7 +33,8 @@ def longest_mutual_wait(config: WorldConfig, seeds: range) -> int:
 
 def with_patience(games: int) -> WorldConfig:
     config = scenario_config("b", time_limit_s=45.0)
-    return dataclasses.replace(config, crowd=dataclasses.replace(config.crowd, patience_games=games))
+    crowd = dataclasses.replace(config.crowd, patience_games=games)
+    return dataclasses.replace(config, crowd=crowd)
 
 
 def test_a_pedestrian_walks_on_after_two_mutual_waits():
