@@ -32,6 +32,8 @@ class RobotNavigator:
         self.planner = DStarLite(grid, start_cell, goal_cell)
         self.planner.compute_shortest_path()
         self.path = self._polyline(np.array(start, dtype=float))
+        self._rounded: list[list[float]] = []
+        self._rounded_of: Array | None = None
         cx = (np.arange(grid.nx) + 0.5) * grid.resolution
         cy = (np.arange(grid.ny) + 0.5) * grid.resolution
         self._cx, self._cy = np.meshgrid(cx, cy, indexing="ij")
@@ -70,6 +72,17 @@ class RobotNavigator:
         self.planner.update_costs(self.crowd_costs(ped_pos, dweller_pos))
         self.planner.compute_shortest_path()
         self.path = self._polyline(robot_pos)
+
+    def rounded_path(self) -> list[list[float]]:
+        """The plan as [x, y] pairs rounded to 0.1 mm, worked out once per plan.
+
+        Frames carry it 20–30 times a second, and the plan changes only when it is
+        repaired (every 0.4 s): callers must not modify the list.
+        """
+        if self._rounded_of is not self.path:
+            self._rounded = [[round(float(x), 4), round(float(y), 4)] for x, y in self.path]
+            self._rounded_of = self.path
+        return self._rounded
 
     def _polyline(self, robot_pos: Array) -> Array:
         cells = self.planner.path()

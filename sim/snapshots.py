@@ -93,7 +93,7 @@ def snapshot(episode: Episode, statics: Statics) -> dict[str, Any]:
             "vy": _r(rvy),
             "length": cfg.robot.length,
             "width": cfg.robot.width,
-            "path": [[_r(x), _r(y)] for x, y in episode.navigator.path],
+            "path": episode.navigator.rounded_path(),
             "zones": zones_of(cfg.zones.robot_zones(), rvx, rvy),
         },
         "pedestrians": pedestrians,
