@@ -38,8 +38,12 @@ def test_noisy_flips_at_its_rate_and_is_seeded_per_run():
     # A move depends on the run's seed, the game and the bot's parameters only: not on
     # what the bot decided before (run S of a batch is run S on its own).
     fresh = Noisy(bot_operator("hawk"), p=0.3, seed=1)
-    assert [fresh.decide(game(0, k)) for k in reversed(range(2000))] == moves[::-1]
-    assert [bot.decide(game(5, k)) for k in range(200)] != moves[:200]
+    # Mismatches are counted, not compared as lists: pytest's diff of two 2000-move lists
+    # (untruncated under CI=true) is quadratic and ran for minutes when this fails.
+    replayed = [fresh.decide(game(0, k)) for k in reversed(range(2000))][::-1]
+    assert sum(a != b for a, b in zip(replayed, moves, strict=True)) == 0
+    other_run = [bot.decide(game(5, k)) for k in range(200)]
+    assert sum(a != b for a, b in zip(other_run, moves[:200], strict=True)) > 0
     assert fresh.decide(game(0, 7)) == fresh.decide(game(0, 7))
 
 
