@@ -101,11 +101,12 @@ def test_two_workers_one_consumer_and_a_killed_worker_loses_nothing(
                     second.decide(again["decision_index"], "CD"[len(moves) % 2])
                     moves.append("CD"[len(moves) % 2])
                     second.until("ack")
+                    # Read while connected: closing the socket releases the lease.
+                    assert lease_pid(factory) != driver
                     break
             except (OSError, TimeoutError):
                 assert time.monotonic() < deadline
                 time.sleep(0.5)
-        assert lease_pid(factory) != driver
         assert stored_moves(factory) == list(enumerate(moves))
         deadline = time.monotonic() + 30
         while len(workers_of(server.pid)) < 2 and time.monotonic() < deadline:
