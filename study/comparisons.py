@@ -164,8 +164,12 @@ def _stored_runs(
         Run.id.in_(select(Decision.run_id).where(*_decider_filter(decided_by)).distinct())
     )
     query = query.where(
-        *run_conditions(study_id=study_id, scenario=scenario, participant_id=participant_id,
-                        include_practice=include_practice)
+        *run_conditions(
+            study_id=study_id,
+            scenario=scenario,
+            participant_id=participant_id,
+            include_practice=include_practice,
+        )
     ).order_by(Run.id)
     if max_runs is not None:
         query = query.limit(max_runs)

@@ -31,8 +31,12 @@ def _filtered(
     include_practice: bool,
 ) -> Select[Any]:
     return filter_decisions(
-        query, study_id=study_id, scenario=scenario, participant_id=participant_id,
-        decided_by=decided_by, include_practice=include_practice,
+        query,
+        study_id=study_id,
+        scenario=scenario,
+        participant_id=participant_id,
+        decided_by=decided_by,
+        include_practice=include_practice,
     )
 
 
