@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
@@ -45,6 +46,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         from study import db
 
         settings.data_dir.mkdir(parents=True, exist_ok=True)
+        # The loop's turns and the commits wait for the GIL behind the stepping thread.
+        sys.setswitchinterval(settings.thread_switch_ms / 1000)
         url = settings.resolved_database_url
         await anyio.to_thread.run_sync(db.upgrade, url)
         engine = db.make_engine(url)
@@ -63,6 +66,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            app.state.registry.stepper.close()
             engine.dispose()
 
     app = FastAPI(

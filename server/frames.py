@@ -24,13 +24,16 @@ import json
 import math
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from sim import WorldConfig
+
+Array = npt.NDArray[np.int64]
 
 POSITION_SCALE = 100  # metres -> centimetres (and m/s -> cm/s)
 ANGLE_SCALE = 1000  # radians -> milliradians
 ROBOT_ID = -1
-
-AgentRow = tuple[int, int, int, int, int, int]  # x, y, heading, vx, vy, dwelling
 
 
 def draw_config(config: WorldConfig) -> dict[str, Any]:
@@ -63,66 +66,71 @@ def _position(value: float) -> int:
     return round(value * POSITION_SCALE)
 
 
-def _rows(snapshot: dict[str, Any]) -> dict[int, AgentRow]:
-    """Every agent's quantised row, robot first (this runs for every frame of every run)."""
-    p, a = POSITION_SCALE, ANGLE_SCALE
-    robot = snapshot["robot"]
-    rows = {
-        ROBOT_ID: (
-            round(robot["x"] * p),
-            round(robot["y"] * p),
-            round(robot["heading"] * a),
-            round(robot["vx"] * p),
-            round(robot["vy"] * p),
-            0,
-        )
+# Each column of a frame view's agents (x, y, heading, vx, vy, dwelling) times its quantum.
+ROW_SCALES = np.array(
+    [POSITION_SCALE, POSITION_SCALE, ANGLE_SCALE, POSITION_SCALE, POSITION_SCALE, 1]
+)
+
+
+def snapshot_view(snapshot: dict[str, Any]) -> dict[str, Any]:
+    """A ``world.snapshot()`` as the frame view ``World.frame_view()`` gives (robot first)."""
+    agents = [snapshot["robot"], *snapshot["pedestrians"]]
+    rows = [
+        (a["x"], a["y"], a["heading"], a["vx"], a["vy"], 1.0 if a.get("dwelling") else 0.0)
+        for a in agents
+    ]
+    mission = snapshot["mission"]
+    return {
+        "t": snapshot["t"],
+        "step": snapshot["step"],
+        "done": snapshot["done"],
+        "ids": [a["id"] for a in agents],
+        "agents": np.array(rows, dtype=float).reshape(-1, 6),
+        "path": snapshot["robot"]["path"],
+        "conflict": snapshot["conflict"],
+        "pending": snapshot["pending"],
+        "mission": {"delay_s": mission["delay_s"], "cost": mission["cost"]},
+        "costs": snapshot["costs"],
     }
-    for ped in snapshot["pedestrians"]:
-        rows[ped["id"]] = (
-            round(ped["x"] * p),
-            round(ped["y"] * p),
-            round(ped["heading"] * a),
-            round(ped["vx"] * p),
-            round(ped["vy"] * p),
-            1 if ped["dwelling"] else 0,
-        )
-    return rows
 
 
 class FrameEncoder:
-    """Encodes one connection's snapshots as lean frames (keeps what it sent last)."""
+    """Encodes one connection's frame views as lean frames (keeps what it sent last)."""
 
     def __init__(self) -> None:
-        self._rows: dict[int, AgentRow] = {}
+        self._ids: list[int] = []
+        self._rows: Array = np.zeros((0, 6), dtype=np.int64)
         self._sent: dict[str, Any] = {}
         self._path: list[list[float]] | None = None  # the last path, before quantising
 
-    def encode(self, snapshot: dict[str, Any]) -> str:
-        """The ``frame`` message for ``snapshot`` (a ``world.snapshot()``), as JSON text."""
+    def encode_snapshot(self, snapshot: dict[str, Any]) -> str:
+        """The ``frame`` for a ``world.snapshot()`` (as ``encode`` of its frame view)."""
+        return self.encode(snapshot_view(snapshot))
+
+    def encode(self, view: dict[str, Any]) -> str:
+        """The ``frame`` message for ``view`` (a ``World.frame_view()``), as JSON text."""
         message: dict[str, Any] = {
             "type": "frame",
-            "t": round(snapshot["t"] * 1000),
-            "step": snapshot["step"],
+            "t": round(view["t"] * 1000),
+            "step": view["step"],
         }
-        rows = _rows(snapshot)
-        last = self._rows
-        changed = [[pid, *row] for pid, row in rows.items() if last.get(pid) != row]
-        gone = [pid for pid in last if pid not in rows]
-        self._rows = rows
+        ids: list[int] = view["ids"]
+        rows = np.rint(view["agents"] * ROW_SCALES).astype(np.int64)
+        changed, gone = self._changes(ids, rows)
+        self._ids, self._rows = ids, rows
         if changed:
             message["agents"] = changed
         if gone:
             message["gone"] = gone
-        mission = snapshot["mission"]
-        costs = snapshot["costs"]
+        mission, costs = view["mission"], view["costs"]
         parts = {
-            "conflict": snapshot["conflict"],
-            "pending": snapshot["pending"],
-            "done": snapshot["done"],
+            "conflict": view["conflict"],
+            "pending": view["pending"],
+            "done": view["done"],
             "mission": {"delay_s": round(mission["delay_s"], 1), "cost": round(mission["cost"], 2)},
             "costs": {key: round(value, 2) for key, value in costs.items()},
         }
-        path = snapshot["robot"]["path"]
+        path = view["path"]
         if path != self._path:  # quantised only when the robot replanned
             self._path = path
             parts["path"] = [[_position(x), _position(y)] for x, y in path]
@@ -131,6 +139,20 @@ class FrameEncoder:
                 message[key] = value
                 self._sent[key] = value
         return json.dumps(message, separators=(",", ":"), allow_nan=False)
+
+    def _changes(self, ids: list[int], rows: Array) -> tuple[list[list[int]], list[int]]:
+        """The rows ``[id, x, y, heading, vx, vy, dwelling]`` that differ from the last
+        frame's, and the ids no longer there. Usually the same agents in the same order:
+        one array comparison; after a pedestrian was replaced, by id."""
+        if ids == self._ids:
+            moved = (rows != self._rows).any(axis=1)
+            table = np.column_stack([np.asarray(ids, dtype=np.int64), rows])
+            return table[moved].tolist(), []
+        last = dict(zip(self._ids, self._rows.tolist(), strict=True))
+        now = rows.tolist()
+        changed = [[pid, *row] for pid, row in zip(ids, now, strict=True) if last.get(pid) != row]
+        present = set(ids)
+        return changed, [pid for pid in self._ids if pid not in present]
 
 
 class FrameDecoder:

@@ -28,6 +28,7 @@ import anyio
 import anyio.to_thread
 from sqlalchemy.orm import Session
 
+from server.stepper import Stepper
 from sim.features import DecisionRequest
 from study.leases import (
     Lease,
@@ -76,16 +77,15 @@ class RunHandle:
         self,
         fn: Callable[..., Any],
         *args: Any,
-        limiter: anyio.CapacityLimiter | None = None,
+        stepper: Stepper | None = None,
         **kwargs: Any,
     ) -> Any:
-        """Runs ``fn`` in a worker thread, never two at once for this run.
-
-        ``limiter`` bounds how many such calls run at once across all runs (the default:
-        anyio's shared pool).
-        """
+        """Runs ``fn`` in a worker thread, never two at once for this run: in one of the
+        ``stepper``'s threads (server/stepper.py), else in anyio's shared pool."""
         async with self._world_lock:
-            return await anyio.to_thread.run_sync(lambda: fn(*args, **kwargs), limiter=limiter)
+            if stepper is not None:
+                return await stepper.run(fn, *args, **kwargs)
+            return await anyio.to_thread.run_sync(lambda: fn(*args, **kwargs))
 
     async def take_over(self) -> asyncio.Event:
         """Makes the caller the run's only driver; the previous one is told to stop.
@@ -130,19 +130,9 @@ class LiveRunRegistry:
         self.holder = process_holder()
         self._handles: dict[int, RunHandle] = {}
         self._opening: dict[int, asyncio.Lock] = {}
-        self._simulation_threads = simulation_threads
-        self._limiter: anyio.CapacityLimiter | None = None
+        self.stepper = Stepper(simulation_threads)  # the threads stepping worlds
         self._opener: anyio.CapacityLimiter | None = None
         self._heartbeat: asyncio.Task[None] | None = None
-
-    @property
-    def simulation_limiter(self) -> anyio.CapacityLimiter:
-        """Bounds the threads stepping worlds at once. Stepping holds the GIL, so more
-        threads than cores only add contention, and commits (which must be quick, the
-        participant waits for the ack) would queue behind them in a shared pool."""
-        if self._limiter is None:  # made lazily: a limiter belongs to the running loop
-            self._limiter = anyio.CapacityLimiter(self._simulation_threads)
-        return self._limiter
 
     @property
     def opening_limiter(self) -> anyio.CapacityLimiter:

@@ -26,6 +26,7 @@ from server.frames import FrameEncoder, draw_config
 from server.live_runs import RunHandle, snapshot_hash
 from server.model_decider import ModelDecider
 from server.protocol import MessageBudget, ProtocolClose, parse_message
+from server.stepper import Stepper, aligned_tick
 from sim.features import MOVES, DecisionRequest
 from study.errors import (
     DecisionConflict,
@@ -90,12 +91,12 @@ class RunSession:
         handle: RunHandle,
         config: LoopConfig,
         on_run_end: Callable[[], None] = lambda: None,
-        limiter: anyio.CapacityLimiter | None = None,
+        stepper: Stepper | None = None,
         decider: ModelDecider | None = None,
     ) -> None:
         self.decider = decider  # the study's model condition (server/model_decider.py)
         self.ws = websocket
-        self.limiter = limiter  # for stepping the world (see LiveRunRegistry)
+        self.stepper = stepper  # the threads stepping worlds (server/stepper.py)
         self.on_run_end = on_run_end
         self.handle = handle
         self.config = config
@@ -136,11 +137,11 @@ class RunSession:
             info["draw"] = draw_config(live.config)
             handle.map_message = json.dumps(info, separators=(",", ":"))
         await self.ws.send_text(handle.map_message)
-        snapshot = await handle.call(live.snapshot)
-        await self.ws.send_text(self.frames.encode(snapshot))
+        view = await handle.call(live.frame_view)
+        await self.ws.send_text(self.frames.encode(view))
         pending = live.pending
         if pending is not None:
-            await self._announce(pending, snapshot)
+            await self._announce(pending, await handle.call(live.snapshot))
         else:
             self.resume.set()
 
@@ -166,12 +167,12 @@ class RunSession:
         dt = live.world.dt
         owed = 0.0  # physics steps owed to wall time
         last = time.monotonic()
-        next_tick = last + interval
+        next_tick = aligned_tick(last, interval)
         while True:
             if not self.resume.is_set():
                 await self.resume.wait()
                 last = time.monotonic()
-                next_tick = last + interval
+                next_tick = aligned_tick(last, interval)
                 owed = 0.0
             now = time.monotonic()
             owed += (now - last) * self.speed / dt
@@ -180,14 +181,14 @@ class RunSession:
             steps = max(1, math.floor(owed))
             owed -= steps
             event, snapshot, frame = await self.handle.call(
-                self._advance, steps, limiter=self.limiter
+                self._advance, steps, stepper=self.stepper
             )
             await self.ws.send_text(frame)
             if live.done:
                 await self._end_run(event)
                 scope.cancel()
                 return
-            if isinstance(event, DecisionRequest):
+            if isinstance(event, DecisionRequest) and snapshot is not None:
                 await self._announce(event, snapshot)
                 continue
             delay = next_tick - time.monotonic()
@@ -195,14 +196,16 @@ class RunSession:
             if delay > 0:
                 await anyio.sleep(delay)
             else:
-                next_tick = time.monotonic() + interval  # fell behind: don't burst
+                next_tick = aligned_tick(time.monotonic(), interval)  # behind: don't burst
 
-    def _advance(self, steps: int) -> tuple[Any, dict[str, Any], str]:
-        """Runs in a worker thread: advance (stores the run when it ends), draw, encode."""
+    def _advance(self, steps: int) -> tuple[Any, dict[str, Any] | None, str]:
+        """Runs in a stepping thread: advance (stores the run when it ends), encode the
+        frame; the whole snapshot only for a game's prompt (its state hash)."""
         live = self.handle.live
         event = live.advance(max_steps=steps)
-        snapshot = live.snapshot()
-        return event, snapshot, self.frames.encode(snapshot)
+        frame = self.frames.encode(live.frame_view())
+        snapshot = live.snapshot() if isinstance(event, DecisionRequest) else None
+        return event, snapshot, frame
 
     async def _end_run(self, end: Any) -> None:
         self.ended = True

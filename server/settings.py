@@ -48,6 +48,13 @@ class Settings(BaseSettings):
         description="worlds one process steps at once (stepping holds the GIL: a second "
         "thread only takes it from the commits; more cores: more --workers)",
     )
+    thread_switch_ms: float = Field(
+        default=1.0,
+        gt=0,
+        le=100,
+        description="how long a thread may hold the GIL while another waits (Python's "
+        "default 5 ms made the event loop and the commits wait behind the stepping thread)",
+    )
     public_url: str | None = Field(
         default=None, description="base URL printed in participant links (default: host:port)"
     )

@@ -97,14 +97,7 @@ def snapshot(episode: Episode, statics: Statics) -> dict[str, Any]:
             "zones": zones_of(cfg.zones.robot_zones(), rvx, rvy),
         },
         "pedestrians": pedestrians,
-        "conflict": None
-        if conflict is None
-        else {
-            "index": conflict.index,
-            "game": conflict.games,
-            "opponents": list(conflict.opponents),
-            "principal": conflict.opponents[0] if conflict.opponents else None,
-        },
+        "conflict": _conflict_view(conflict),
         "pending": episode.pending is not None,
         "mission": {
             "urgent": cfg.mission.urgent,
@@ -113,9 +106,56 @@ def snapshot(episode: Episode, statics: Statics) -> dict[str, Any]:
             "cost": _r(mission),
             "time_limit_s": cfg.time_limit_s,
         },
-        "costs": {
-            "social": _r(sum(c.max_social for c in episode.conflicts)),
-            "mission": _r(mission),
-            "contacts": episode.physics.robot_contacts,
-        },
+        "costs": _costs_view(episode, mission),
+    }
+
+
+def frame_view(episode: Episode, statics: Statics) -> dict[str, Any]:
+    """What a live frame needs, without building the snapshot's dict per agent.
+
+    The agents are one array, robot first (``ids`` gives each row's id): columns x, y,
+    heading, vx, vy, dwelling, each rounded exactly as ``snapshot()`` rounds it, so a frame
+    made from this view equals one made from the snapshot. Everything else is the
+    snapshot's own value. This runs for every frame of every live run.
+    """
+    rx, ry, rvx, rvy = (float(v) for v in episode.state[0])
+    if episode.robot_move == "C":
+        rvx = rvy = 0.0
+    agents = np.empty((len(episode.state), 6))
+    agents[0] = (_r(rx), _r(ry), _r(episode.robot_heading), _r(rvx), _r(rvy), 0.0)
+    agents[1:, [0, 1, 3, 4]] = np.round(episode.state[1:], 4)
+    agents[1:, 2] = np.round(episode.crowd.heading, 4)
+    agents[1:, 5] = episode.crowd.state == DWELLING
+    conflict = episode.conflict
+    mission = mission_cost_now(episode, statics)
+    return {
+        "t": _r(episode.time),
+        "step": episode.steps,
+        "done": episode.ended is not None,
+        "ids": [-1, *episode.crowd.ids.tolist()],
+        "agents": agents,
+        "path": episode.navigator.rounded_path(),
+        "conflict": _conflict_view(conflict),
+        "pending": episode.pending is not None,
+        "mission": {"delay_s": _r(time_delay(episode, statics)), "cost": _r(mission)},
+        "costs": _costs_view(episode, mission),
+    }
+
+
+def _conflict_view(conflict: Any) -> dict[str, Any] | None:
+    if conflict is None:
+        return None
+    return {
+        "index": conflict.index,
+        "game": conflict.games,
+        "opponents": list(conflict.opponents),
+        "principal": conflict.opponents[0] if conflict.opponents else None,
+    }
+
+
+def _costs_view(episode: Episode, mission: float) -> dict[str, Any]:
+    return {
+        "social": _r(sum(c.max_social for c in episode.conflicts)),
+        "mission": _r(mission),
+        "contacts": episode.physics.robot_contacts,
     }

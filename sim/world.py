@@ -23,7 +23,7 @@ from sim.features import DecisionRequest
 from sim.market import load_map
 from sim.physics import build_physics
 from sim.robot import RobotNavigator
-from sim.snapshots import map_geometry, snapshot
+from sim.snapshots import frame_view, map_geometry, snapshot
 from sim.statics import market_grids
 
 Array = NDArray[np.float64]
@@ -208,6 +208,10 @@ class World:
     def snapshot(self) -> dict[str, Any]:
         """JSON-ready state for drawing (docs/contracts.md)."""
         return snapshot(self.episode, self.statics)
+
+    def frame_view(self) -> dict[str, Any]:
+        """The snapshot's values a live frame needs, agents as one array (sim/snapshots.py)."""
+        return frame_view(self.episode, self.statics)
 
     def map_geometry(self) -> dict[str, Any]:
         return map_geometry(self.market)

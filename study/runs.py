@@ -167,6 +167,11 @@ class LiveRun:
         with self._lock:
             return self._world.snapshot()
 
+    def frame_view(self) -> dict[str, Any]:
+        """What a live frame needs (``World.frame_view``): cheaper than a snapshot."""
+        with self._lock:
+            return self._world.frame_view()
+
     def map_geometry(self) -> dict[str, Any]:
         """The static map, JSON-ready (sent once to the browser)."""
         with self._lock:

@@ -100,7 +100,7 @@ async def run_socket(websocket: WebSocket, token: str) -> None:
             handle,
             config,
             on_run_end=lambda: registry.discard(run_id),
-            limiter=registry.simulation_limiter,
+            stepper=registry.stepper,
             decider=decider,
         )
         await session.serve(stop)

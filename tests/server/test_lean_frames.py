@@ -33,13 +33,29 @@ def recorded_frames(n: int = 240) -> tuple[dict[str, Any], list[str], list[dict[
     for i in range(n):
         world.advance(max_steps=1 + i % 3)
         snapshot = world.snapshot()
-        frames.append(encoder.encode(snapshot))
+        frames.append(encoder.encode(world.frame_view()))  # as the run socket encodes
         snapshots.append(snapshot)
         if world.pending is not None:
             world.decide("CD"[i % 2])
         if world.done:
             break
     return draw_config(config), frames, snapshots
+
+
+def test_a_frame_from_the_view_is_the_frame_from_the_snapshot():
+    """The socket encodes ``World.frame_view()`` (no per-agent dicts); byte for byte the
+    frame of the snapshot, also when pedestrians leave and new ones enter (``gone``)."""
+    world = World(scenario_config("b")).reset(seed=3)
+    from_view, from_snapshot = FrameEncoder(), FrameEncoder()
+    kinds = {"agents": 0, "gone": 0, "path": 0}
+    for i in range(600):
+        world.advance(max_steps=1 + i % 3)
+        frame = from_view.encode(world.frame_view())
+        assert frame == from_snapshot.encode_snapshot(world.snapshot()), f"frame {i}"
+        kinds = {key: count + (f'"{key}":' in frame) for key, count in kinds.items()}
+        if world.pending is not None:
+            world.decide("CD"[i % 2])
+    assert kinds["gone"] >= 1 and kinds["path"] >= 10 and kinds["agents"] >= 500, kinds
 
 
 @pytest.fixture(scope="module")
