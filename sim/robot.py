@@ -88,21 +88,29 @@ class RobotNavigator:
         cells = self.planner.path()
         if not cells:
             return np.array([robot_pos, robot_pos])
-        pts = [self.grid.centre(i, j) for i, j in cells[1:]]
-        points = np.array([robot_pos, *pts, self.goal]) if pts else np.array([robot_pos, self.goal])
+        if len(cells) < 2:
+            return np.array([robot_pos, self.goal])
+        centres = (np.array(cells[1:], dtype=np.float64) + 0.5) * self.grid.resolution
+        points: Array = np.vstack([robot_pos, centres, self.goal])  # as grid.centre() computes
         return points
 
     def carrot(self, robot_pos: Array) -> Array:
         """The point ``lookahead`` metres ahead along the plan (the path starts at the robot)."""
-        path = self.path
-        path = np.vstack([robot_pos, path[1:]])
-        seg = np.diff(path, axis=0)
-        lengths = np.hypot(seg[:, 0], seg[:, 1])
-        cum = np.cumsum(lengths)
-        k = int(np.searchsorted(cum, self.config.lookahead))
+        # The carrot lies within the first few cells of the plan (each step is at least a
+        # cell long): measure those, the whole plan only if they fall short of the reach.
+        reach = self.config.lookahead
+        within = int(math.ceil(reach / self.grid.resolution)) + 3
+        for points in (self.path[:within], self.path):
+            path = np.vstack([robot_pos, points[1:]])
+            seg = np.diff(path, axis=0)
+            lengths = np.hypot(seg[:, 0], seg[:, 1])
+            cum = np.cumsum(lengths)
+            k = int(np.searchsorted(cum, reach))
+            if k < len(seg) or len(points) == len(self.path):
+                break
         if k >= len(seg):
             return path[-1]
         before = cum[k] - lengths[k]
-        frac = (self.config.lookahead - before) / max(lengths[k], 1e-9)
+        frac = (reach - before) / max(lengths[k], 1e-9)
         point: Array = path[k] + seg[k] * frac
         return point
