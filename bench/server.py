@@ -31,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 # Named like the package it measures: keep bench/ off the import path (bench/sim.py too).
@@ -162,17 +163,48 @@ def job_state(base_url: str, token: str, job_id: int) -> dict[str, object]:
     return state
 
 
+@dataclass
+class SteadyCPU:
+    """The server's cores while every session streams: from the moment all have had a
+    frame (every run opened) to the moment the first run ends."""
+
+    server_pid: int
+    start: tuple[float, float] | None = None  # (wall, server CPU s)
+    end: tuple[float, float] | None = None
+
+    @property
+    def cores(self) -> float:
+        if self.start is None or self.end is None or self.end[0] <= self.start[0]:
+            return float("nan")
+        return (self.end[1] - self.start[1]) / (self.end[0] - self.start[0])
+
+    async def watch(self, bots: list[BotParticipant]) -> None:
+        while self.end is None:
+            await asyncio.sleep(0.25)
+            if self.start is None and all(bot.stats.frames > 0 for bot in bots):
+                self.start = (time.perf_counter(), cpu_seconds(self.server_pid))
+            elif self.start is not None and any(bot.stats.run_ends for bot in bots):
+                self.end = (time.perf_counter(), cpu_seconds(self.server_pid))
+
+
 async def play(
-    base_url: str, tokens: list[str], operator: str, speed: float = 1.0
+    base_url: str,
+    tokens: list[str],
+    operator: str,
+    speed: float = 1.0,
+    steady: SteadyCPU | None = None,
 ) -> tuple[list[BotStats], float]:
     bots = [
         BotParticipant(base_url, token, bot_operator(operator, seed=i), speed=speed)
         for i, token in enumerate(tokens)
     ]
     started = time.perf_counter()
+    watcher = asyncio.ensure_future(steady.watch(bots)) if steady is not None else None
     outcomes = await asyncio.gather(
         *(arrive(bot, i * ARRIVAL_GAP_S) for i, bot in enumerate(bots)), return_exceptions=True
     )
+    if watcher is not None:
+        watcher.cancel()
     stats = [o for o in outcomes if isinstance(o, BotStats)]
     failed = [o for o in outcomes if not isinstance(o, BotStats)]
     if failed:
@@ -290,7 +322,8 @@ def measure(args: argparse.Namespace, sessions: int, hz: float) -> None:
                 job_id = start_neat_job(base_url, token, args.scenario)
                 print(f"NEAT job {job_id} running in the server's worker process")
             bots_cpu = time.process_time()  # the bots run in this process
-            stats, wall = asyncio.run(play(base_url, tokens, args.operator))
+            steady = SteadyCPU(server.pid)
+            stats, wall = asyncio.run(play(base_url, tokens, args.operator, steady=steady))
             bots_cores = (time.process_time() - bots_cpu) / wall
             if job_id is not None:
                 state = job_state(base_url, token, job_id)
@@ -305,10 +338,16 @@ def measure(args: argparse.Namespace, sessions: int, hz: float) -> None:
             loaded = report(f"{sessions} sessions", stats, wall, hz, not args.quiet)
             cpu_loaded = (cpu_seconds(server.pid) - cpu) / wall
             print(f"median frame rate under load / alone: {loaded / alone:.2f}")
+            simulated = sum(s.sim_time_s for s in stats)
             print(
                 f"server CPU (all its processes): {cpu_alone:.3f} cores for one session alone; "
                 f"{cpu_loaded:.2f} cores under load = {cpu_loaded / sessions:.3f} per session; "
                 f"machine load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+            )
+            print(
+                f"  per real-time session: {cpu_loaded * wall / simulated:.4f} cores (server CPU "
+                f"s per simulated s, openings included); while all {sessions} streamed: "
+                f"{steady.cores:.2f} cores = {steady.cores / sessions:.4f} per session"
             )
             print(f"the bots themselves (this process, same machine): {bots_cores:.2f} cores")
         finally:
