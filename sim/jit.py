@@ -88,6 +88,15 @@ def jit(function: F) -> F:
         return cast(F, numba.njit(cache=CACHING)(function))
 
 
+def fitted(array: Any, shape: tuple[int, ...], dtype: type = np.float64) -> Any:
+    """``array`` (or a scalar) broadcast to ``shape``, contiguous, as ``dtype``: what a
+    kernel takes. No copy when it already is all that."""
+    value = np.asarray(array)
+    if value.shape != shape:
+        value = np.broadcast_to(value, shape)
+    return np.ascontiguousarray(value, dtype=dtype)
+
+
 def flat_broadcast(*arrays: Any) -> tuple[tuple[int, ...], list[Any]]:
     """The common broadcast shape, and each input broadcast to it as a flat float64 array."""
     parts = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arrays))

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.jit import jit
+from sim.jit import fitted, jit
 
 Array = NDArray[np.float64]
 KEEP_CLEAR_GAP = 0.05  # m a pedestrian keeps between itself and the robot's body
@@ -91,15 +91,6 @@ def _keep_clear_rows(vel, pos, robot, robot_vel, heading, half_length, half_widt
     return out
 
 
-def _rows(array: Array | float, shape: tuple[int, ...]) -> Array:
-    """``array`` broadcast to ``shape`` as contiguous float64 (a copy only when needed)."""
-    value = np.asarray(array, dtype=np.float64)
-    if value.shape != shape:
-        value = np.broadcast_to(value, shape)
-    rows: Array = np.ascontiguousarray(value)
-    return rows
-
-
 def box_gap_and_normal(
     box_pos: Array,
     box_heading: Array | float,
@@ -117,11 +108,11 @@ def box_gap_and_normal(
     rows = math.prod(lead)
     n = pos.shape[-2]
     gap, normal = _box_rows(
-        _rows(box_pos, (*lead, 2)).reshape(rows, 2),
-        _rows(box_heading, lead).reshape(rows),
+        fitted(box_pos, (*lead, 2)).reshape(rows, 2),
+        fitted(box_heading, lead).reshape(rows),
         float(half_length),
         float(half_width),
-        _rows(pos, (*lead, n, 2)).reshape(rows, n, 2),
+        fitted(pos, (*lead, n, 2)).reshape(rows, n, 2),
         float(radius),
     )
     return gap.reshape((*lead, n)), normal.reshape((*lead, n, 2))
@@ -142,11 +133,11 @@ def keep_clear_of_robot(
     lead = vel.shape[:-2]
     rows, n = math.prod(lead), vel.shape[-2]
     kept: Array = _keep_clear_rows(
-        _rows(vel, vel.shape).reshape(rows, n, 2),
-        _rows(pos, vel.shape).reshape(rows, n, 2),
-        _rows(robot_pos, (*lead, 2)).reshape(rows, 2),
-        _rows(robot_vel, (*lead, 2)).reshape(rows, 2),
-        _rows(robot_heading, lead).reshape(rows),
+        fitted(vel, vel.shape).reshape(rows, n, 2),
+        fitted(pos, vel.shape).reshape(rows, n, 2),
+        fitted(robot_pos, (*lead, 2)).reshape(rows, 2),
+        fitted(robot_vel, (*lead, 2)).reshape(rows, 2),
+        fitted(robot_heading, lead).reshape(rows),
         float(half_length),
         float(half_width),
         float(radius),

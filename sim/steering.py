@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from sim.config import CrowdConfig, RobotConfig
-from sim.jit import jit
+from sim.jit import fitted, jit
 
 Array = NDArray[np.float64]
 PUSH_DECAY = 0.35  # m, e-folding gap of the avoidance forces
@@ -295,13 +295,6 @@ def _rows(array: Array, tail: int) -> Array:
     return folded
 
 
-def _fit(array: NDArray[Any], shape: tuple[int, ...], dtype: type) -> NDArray[Any]:
-    """``array`` broadcast to ``shape``, contiguous (no copy when it already is)."""
-    if array.shape != shape:
-        array = np.broadcast_to(array, shape)
-    return np.ascontiguousarray(array, dtype=dtype)
-
-
 # --- the array functions -------------------------------------------------------------
 
 
@@ -399,7 +392,7 @@ def robot_push(
         _rows(robot_vel, 1),
         robot_radius,
         radius,
-        _rows(_fit(horizon, pos.shape[:-1], np.float64), 1),
+        _rows(fitted(horizon, pos.shape[:-1], np.float64), 1),
         crowd_params(config),
     ).reshape(pos.shape)
     return push
@@ -416,7 +409,7 @@ def relaxed_velocities(
     result: Array = _relaxed(
         _rows(vel, 1),
         _rows(target, 1),
-        _fit(walking, vel.shape[:-1], np.bool_).reshape(-1),
+        fitted(walking, vel.shape[:-1], np.bool_).reshape(-1),
         float(dt),
         crowd_params(config),
     ).reshape(vel.shape)
@@ -436,9 +429,9 @@ def crowd_targets(
     shape = desired.shape
     target: Array = _targets(
         _rows(desired, 1),
-        _fit(factor, shape[:-1], np.float64).reshape(-1),
-        _rows(_fit(aside, shape, np.float64), 1),
-        _rows(_fit(push, shape, np.float64), 1),
+        fitted(factor, shape[:-1], np.float64).reshape(-1),
+        _rows(fitted(aside, shape, np.float64), 1),
+        _rows(fitted(push, shape, np.float64), 1),
         float(config.relaxation_time),
     ).reshape(shape)
     return target
@@ -476,8 +469,8 @@ def safety_factor(
         return one
     factor: Array = _safety_rows(
         _rows(robot_pos, 1),
-        _rows(_fit(direction, robot_pos.shape, np.float64), 1),
-        _rows(_fit(ped_pos, (*robot_pos.shape[:-1], *ped_pos.shape[-2:]), np.float64), 2),
+        _rows(fitted(direction, robot_pos.shape, np.float64), 1),
+        _rows(fitted(ped_pos, (*robot_pos.shape[:-1], *ped_pos.shape[-2:]), np.float64), 2),
         radius,
         robot_params(config),
     ).reshape(robot_pos.shape[:-1])
