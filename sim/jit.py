@@ -8,7 +8,8 @@ module that compiles kernels: editing any of them starts a fresh cache.  That di
 ``$NUMBA_CACHE_DIR`` if set, else ``~/.cache/giveway/numba``, else a per-user directory
 under the system temp dir (mode 0700, refused if another user owns it: cache files are
 pickles).  If none is writable, kernels are compiled in every process (~20 s of CPU at
-start-up) instead of failing.  The directory is set only while sim's kernels are created,
+start-up) instead of failing.  Caches of earlier sources in sim's own ``__pycache__`` are
+removed at import.  The directory is set only while sim's kernels are created,
 so other numba users in the process keep their own cache.  No ``fastmath`` and no
 ``parallel``: the kernels give the same bits as the numpy they replace, run after run.
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -67,7 +69,22 @@ def _cache_dir(digest: str) -> str:
     return ""
 
 
+def prune_stale_caches(current: str) -> list[Path]:
+    """Removes the caches of earlier sources (``numba-<other digest>``) beside ``current``,
+    when that is sim's own ``__pycache__``: it belongs to this install, and every edit of a
+    kernel's module left one more behind. Shared directories (the user's cache, the temp
+    dir, ``$NUMBA_CACHE_DIR``) are left alone: another install may be using them."""
+    here = Path(current) if current else None
+    if here is None or here.parent != PACKAGE / "__pycache__":
+        return []
+    stale = [d for d in here.parent.glob("numba-*") if d != here and d.is_dir()]
+    for directory in stale:
+        shutil.rmtree(directory, ignore_errors=True)  # another process may prune it too
+    return stale
+
+
 CACHE_DIR = _cache_dir(kernel_sources_digest())
+prune_stale_caches(CACHE_DIR)
 CACHING = CACHE_DIR != ""  # False: nowhere to write, every process compiles
 
 

@@ -72,3 +72,26 @@ def test_a_directory_is_writable_only_if_a_file_can_be_made_in_it(tmp_path: Path
     assert (tmp_path / "new" / "cache").is_dir()
     (tmp_path / "file").write_text("")
     assert not sim.jit._writable(tmp_path / "file" / "cache")
+
+
+def test_caches_of_earlier_sources_beside_the_package_are_removed(monkeypatch, tmp_path: Path):
+    monkeypatch.setattr(sim.jit, "PACKAGE", tmp_path)
+    caches = tmp_path / "__pycache__"
+    for name in ("numba-old1", "numba-old2", "numba-now"):
+        (caches / name).mkdir(parents=True)
+        (caches / name / "kernel.nbi").write_text("index")
+    (caches / "steering.cpython-311.pyc").write_text("bytecode")
+    removed = sim.jit.prune_stale_caches(str(caches / "numba-now"))
+    assert sorted(d.name for d in removed) == ["numba-old1", "numba-old2"]
+    assert sorted(p.name for p in caches.iterdir()) == ["numba-now", "steering.cpython-311.pyc"]
+    assert (caches / "numba-now" / "kernel.nbi").read_text() == "index"
+
+
+def test_shared_cache_directories_are_never_pruned(monkeypatch, tmp_path: Path):
+    monkeypatch.setattr(sim.jit, "PACKAGE", tmp_path / "site" / "sim")
+    shared = tmp_path / "home" / ".cache" / "giveway" / "numba"
+    for name in ("other-install", "mine"):
+        (shared / name).mkdir(parents=True)
+    assert sim.jit.prune_stale_caches(str(shared / "mine")) == []
+    assert sim.jit.prune_stale_caches("") == []
+    assert sorted(p.name for p in shared.iterdir()) == ["mine", "other-install"]
