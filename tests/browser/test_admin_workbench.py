@@ -9,9 +9,7 @@ condition, and a bot participant then plays a run in which the model decides eve
 from __future__ import annotations
 
 import asyncio
-import socket
 import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -25,6 +23,7 @@ from sim.operators import bot_operator
 from study.accounts import create_user
 from study.models import Decision, Run
 from tests.browser.conftest import LiveServer
+from tests.live_server import free_port, serving
 from tests.study.recorded import record_bot_study
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
@@ -49,15 +48,11 @@ WATCH_PROGRESS = """() => {
 @pytest.fixture
 def workbench(tmp_path: Path) -> Iterator[LiveServer]:
     """The app under uvicorn plus a supervised job consumer, on SQLite."""
-    import uvicorn
-
     from server.app import create_app
     from server.consumer import ConsumerSupervisor
     from server.settings import Settings
 
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = int(probe.getsockname()[1])
+    port = free_port()
     settings = Settings(
         data_dir=tmp_path / "data",
         database_url=f"sqlite:///{tmp_path / 'giveway.sqlite3'}",
@@ -66,19 +61,11 @@ def workbench(tmp_path: Path) -> Iterator[LiveServer]:
         job_progress_interval_s=0.0,
     )
     app = create_app(settings)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, name="uvicorn", daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    try:
-        with ConsumerSupervisor(settings, log_file=tmp_path / "worker.log", restart_delay_s=0.2):
-            yield LiveServer(url=f"http://127.0.0.1:{port}", app=app)
-    finally:
-        server.should_exit = True
-        thread.join(timeout=15)
+    with (
+        serving(app, port),
+        ConsumerSupervisor(settings, log_file=tmp_path / "worker.log", restart_delay_s=0.2),
+    ):
+        yield LiveServer(url=f"http://127.0.0.1:{port}", app=app)
 
 
 def test_an_admin_trains_activates_and_deploys_a_model(workbench: LiveServer, page: Any) -> None:

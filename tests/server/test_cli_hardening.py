@@ -13,7 +13,7 @@ import study
 from server.cli import app
 from server.settings import get_settings
 from study.models import Participant, Study
-from tests.server.job_helpers import free_port
+from tests.live_server import free_port
 
 
 @pytest.fixture

@@ -18,10 +18,10 @@ from server.app import create_app
 from server.consumer import ConsumerSupervisor
 from server.settings import Settings
 from study.db import make_engine, make_session_factory
+from tests.live_server import free_port
 from tests.server.job_helpers import (
     TINY_RF,
     api_token,
-    free_port,
     generation,
     parent_pid,
     poll,

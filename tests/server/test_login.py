@@ -17,7 +17,8 @@ from server.settings import Settings
 from study.accounts import LOGIN_MAX_FAILURES, create_user
 from study.db import make_engine, make_session_factory
 from study.models import Base
-from tests.server.job_helpers import free_port, serve_process, stop
+from tests.live_server import free_port
+from tests.server.job_helpers import serve_process, stop
 
 PASSWORD = "a long secret phrase 42"
 NEW_PASSWORD = "another long secret 77"

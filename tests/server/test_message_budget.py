@@ -8,7 +8,6 @@ assertions are the close code, every request answered, and a generous latency ra
 
 from __future__ import annotations
 
-import socket
 import statistics
 import threading
 import time
@@ -18,7 +17,6 @@ from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
@@ -26,6 +24,7 @@ import study
 from server.app import create_app
 from server.protocol import CLOSE_TOO_MANY, MessageBudget, ProtocolClose
 from server.settings import Settings
+from tests.live_server import free_port, serving
 
 HEALTH_REQUESTS = 300
 PING = '{"type":"ping"}'
@@ -48,25 +47,13 @@ def test_the_budget_refills_at_its_rate() -> None:
 
 @pytest.fixture
 def live_url(tmp_path: Path) -> Iterator[tuple[str, Any]]:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = int(probe.getsockname()[1])
+    port = free_port()
     settings = Settings(
         data_dir=tmp_path / "data", database_url=f"sqlite:///{tmp_path / 'db.sqlite3'}", port=port
     )
     app = create_app(settings)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    try:
+    with serving(app, port):
         yield f"127.0.0.1:{port}", app
-    finally:
-        server.should_exit = True
-        thread.join(timeout=15)
 
 
 def participant_token(app: Any) -> str:

@@ -11,9 +11,7 @@ after each dependency; the participant's routes do their work in a single thread
 from __future__ import annotations
 
 import asyncio
-import socket
 import ssl
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -21,37 +19,25 @@ from typing import Any
 
 import httpx
 import pytest
-import uvicorn
 
 import study
 from server.app import create_app
 from server.deps import get_participant
 from server.settings import Settings
+from tests.live_server import free_port, serving
 
 BURST = 100
 
 
 @pytest.fixture
 def live_app(tmp_path: Path) -> Iterator[tuple[str, Any]]:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = int(probe.getsockname()[1])
+    port = free_port()
     settings = Settings(
         data_dir=tmp_path / "data", database_url=f"sqlite:///{tmp_path / 'db.sqlite3'}", port=port
     )
     app = create_app(settings)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-        time.sleep(0.05)
-    try:
+    with serving(app, port):
         yield f"http://127.0.0.1:{port}", app
-    finally:
-        server.should_exit = True
-        thread.join(timeout=15)
 
 
 def make_tokens(app: Any, n: int) -> list[str]:

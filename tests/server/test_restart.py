@@ -14,7 +14,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -32,17 +31,12 @@ from server.bot_client import BotParticipant
 from server.frames import FrameDecoder
 from sim.operators import bot_operator
 from study.models import Decision
+from tests.live_server import free_port
 
 pytestmark = pytest.mark.slow
 
 SERVE = [sys.executable, "-c", "from server.cli import main; main()", "serve"]
 START_TIMEOUT_S = 60.0
-
-
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 class Server:
