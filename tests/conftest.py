@@ -40,7 +40,9 @@ def chromium_path() -> str:
 @pytest.fixture
 def postgres_url() -> str:
     require(_port_open("127.0.0.1", 5432), "PostgreSQL is not running on 127.0.0.1:5432")
-    return os.environ.get("GIVEWAY_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test")
+    return os.environ.get(
+        "GIVEWAY_TEST_POSTGRES_URL", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+    )
 
 
 @pytest.fixture
