@@ -72,28 +72,6 @@ ROW_SCALES = np.array(
 )
 
 
-def snapshot_view(snapshot: dict[str, Any]) -> dict[str, Any]:
-    """A ``world.snapshot()`` as the frame view ``World.frame_view()`` gives (robot first)."""
-    agents = [snapshot["robot"], *snapshot["pedestrians"]]
-    rows = [
-        (a["x"], a["y"], a["heading"], a["vx"], a["vy"], 1.0 if a.get("dwelling") else 0.0)
-        for a in agents
-    ]
-    mission = snapshot["mission"]
-    return {
-        "t": snapshot["t"],
-        "step": snapshot["step"],
-        "done": snapshot["done"],
-        "ids": [a["id"] for a in agents],
-        "agents": np.array(rows, dtype=float).reshape(-1, 6),
-        "path": snapshot["robot"]["path"],
-        "conflict": snapshot["conflict"],
-        "pending": snapshot["pending"],
-        "mission": {"delay_s": mission["delay_s"], "cost": mission["cost"]},
-        "costs": snapshot["costs"],
-    }
-
-
 class FrameEncoder:
     """Encodes one connection's frame views as lean frames (keeps what it sent last)."""
 
@@ -102,10 +80,6 @@ class FrameEncoder:
         self._rows: Array = np.zeros((0, 6), dtype=np.int64)
         self._sent: dict[str, Any] = {}
         self._path: list[list[float]] | None = None  # the last path, before quantising
-
-    def encode_snapshot(self, snapshot: dict[str, Any]) -> str:
-        """The ``frame`` for a ``world.snapshot()`` (as ``encode`` of its frame view)."""
-        return self.encode(snapshot_view(snapshot))
 
     def encode(self, view: dict[str, Any]) -> str:
         """The ``frame`` message for ``view`` (a ``World.frame_view()``), as JSON text."""

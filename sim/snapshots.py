@@ -8,8 +8,9 @@ import numpy as np
 
 from sim.config import ZoneConfig
 from sim.crowd import DWELLING
-from sim.episode import Episode, Statics, mission_cost_now, time_delay
+from sim.episode import Episode, Statics, time_delay
 from sim.market import MarketMap
+from sim.mission import mission_cost
 
 
 def map_geometry(market: MarketMap) -> dict[str, Any]:
@@ -79,7 +80,7 @@ def snapshot(episode: Episode, statics: Statics) -> dict[str, Any]:
     pedestrians = pedestrian_views(episode, statics)
     conflict = episode.conflict
     delay = time_delay(episode, statics)
-    mission = mission_cost_now(episode, statics)
+    mission = mission_cost(delay, cfg.mission)
     return {
         "t": _r(episode.time),
         "step": episode.steps,
@@ -127,7 +128,8 @@ def frame_view(episode: Episode, statics: Statics) -> dict[str, Any]:
     agents[1:, 2] = np.round(episode.crowd.heading, 4)
     agents[1:, 5] = episode.crowd.state == DWELLING
     conflict = episode.conflict
-    mission = mission_cost_now(episode, statics)
+    delay = time_delay(episode, statics)
+    mission = mission_cost(delay, statics.config.mission)
     return {
         "t": _r(episode.time),
         "step": episode.steps,
@@ -137,7 +139,7 @@ def frame_view(episode: Episode, statics: Statics) -> dict[str, Any]:
         "path": episode.navigator.rounded_path(),
         "conflict": _conflict_view(conflict),
         "pending": episode.pending is not None,
-        "mission": {"delay_s": _r(time_delay(episode, statics)), "cost": _r(mission)},
+        "mission": {"delay_s": _r(delay), "cost": _r(mission)},
         "costs": _costs_view(episode, mission),
     }
 

@@ -14,6 +14,7 @@ import statistics
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from server.frames import FrameDecoder, FrameEncoder, draw_config
@@ -42,6 +43,29 @@ def recorded_frames(n: int = 240) -> tuple[dict[str, Any], list[str], list[dict[
     return draw_config(config), frames, snapshots
 
 
+def snapshot_view(snapshot: dict[str, Any]) -> dict[str, Any]:
+    """A ``world.snapshot()`` rearranged as ``World.frame_view()`` gives it (robot first):
+    the reference the view is held to."""
+    agents = [snapshot["robot"], *snapshot["pedestrians"]]
+    rows = [
+        (a["x"], a["y"], a["heading"], a["vx"], a["vy"], 1.0 if a.get("dwelling") else 0.0)
+        for a in agents
+    ]
+    mission = snapshot["mission"]
+    return {
+        "t": snapshot["t"],
+        "step": snapshot["step"],
+        "done": snapshot["done"],
+        "ids": [a["id"] for a in agents],
+        "agents": np.array(rows, dtype=float).reshape(-1, 6),
+        "path": snapshot["robot"]["path"],
+        "conflict": snapshot["conflict"],
+        "pending": snapshot["pending"],
+        "mission": {"delay_s": mission["delay_s"], "cost": mission["cost"]},
+        "costs": snapshot["costs"],
+    }
+
+
 def test_a_frame_from_the_view_is_the_frame_from_the_snapshot():
     """The socket encodes ``World.frame_view()`` (no per-agent dicts); byte for byte the
     frame of the snapshot, also when pedestrians leave and new ones enter (``gone``)."""
@@ -51,7 +75,7 @@ def test_a_frame_from_the_view_is_the_frame_from_the_snapshot():
     for i in range(600):
         world.advance(max_steps=1 + i % 3)
         frame = from_view.encode(world.frame_view())
-        assert frame == from_snapshot.encode_snapshot(world.snapshot()), f"frame {i}"
+        assert frame == from_snapshot.encode(snapshot_view(world.snapshot())), f"frame {i}"
         kinds = {key: count + (f'"{key}":' in frame) for key, count in kinds.items()}
         if world.pending is not None:
             world.decide("CD"[i % 2])

@@ -25,7 +25,7 @@ def test_decoded_frames_give_the_same_scenes_and_moves():
     while prompts < 25:
         event = world.advance(max_steps=5)  # frames between prompts, as the server sends
         snapshot = world.snapshot()
-        decoded = decoder.decode(json.loads(encoder.encode_snapshot(snapshot)))
+        decoded = decoder.decode(json.loads(encoder.encode(world.frame_view())))
         if event is None:
             continue
         if not isinstance(event, DecisionRequest):
