@@ -61,3 +61,16 @@ def test_bots_against_an_unreachable_server_leave_no_participant(database: str) 
     assert result.exit_code == 1
     assert "unreachable" in result.output and "no bot participant was made" in result.output
     assert counts(database) == (1, 0)
+
+
+def test_a_bad_setting_is_named_in_one_line_not_a_traceback(
+    database: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("GIVEWAY_THREAD_SWITCH_MS", "0")
+    monkeypatch.setenv("GIVEWAY_PORT", "web")
+    get_settings.cache_clear()
+    result = CliRunner().invoke(app, ["serve"])
+    assert result.exit_code == 2
+    assert "giveway: GIVEWAY_THREAD_SWITCH_MS=0: Input should be greater than 0" in result.output
+    assert "giveway: GIVEWAY_PORT=web:" in result.output
+    assert "Traceback" not in result.output
